@@ -8,14 +8,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from smokenav.algorithms.graph import PoseGraph, Residual, optimize, read_graph, write_graph
 from smokenav.algorithms.graph.lago import lago
 from smokenav.algorithms.graph.linearize import NormalEquations, _errors, chi2
+from smokenav.datasets.registry import default_data_root
+
 from smokenav.cli.main import main
 from smokenav.core.errors import LogError, SmokenavError
-from smokenav.core.geometry import se2_between, se2_compose
-from smokenav.datasets.registry import default_data_root
+from smokenav.core.geometry import se2_between
 
 
 def synthetic(n: int = 60, loops: int = 40, noise: float = 0.0, seed: int = 0, anisotropic: bool = False
@@ -40,7 +40,7 @@ def synthetic(n: int = 60, loops: int = 40, noise: float = 0.0, seed: int = 0, a
 
 @pytest.mark.parametrize("kind", list(Residual))
 def test_jacobians_match_finite_differences(kind: Residual) -> None:
-    g, truth = synthetic(20, 10, noise=0.05, anisotropic=True)
+    g, _ = synthetic(20, 10, noise=0.05, anisotropic=True)
     x = g.poses
     e0, a, b = _errors(g, x, kind, jacobians=True)
     assert a is not None and b is not None

@@ -7,8 +7,8 @@
   "A linear approximation for graph-based simultaneous localization and mapping", RSS 2011).
 """
 
-from .model import PoseGraph, Residual
 from .graphio import read_graph, write_graph
+from .model import PoseGraph, Residual
 from .solve import GraphResult, optimize
 
 __all__ = ["GraphResult", "PoseGraph", "Residual", "optimize", "read_graph", "write_graph"]

@@ -39,8 +39,8 @@ class GraphResult:
 
 
 def optimize(graph: PoseGraph, backend: str = "spa", init: str | None = None, residual: Residual | None = None,
-             refine: bool = True, spa_params: SpaParams = SpaParams(), lago_params: LagoParams = LagoParams()
-             ) -> GraphResult:
+             refine: bool = True, spa_params: SpaParams | None = None,
+             lago_params: LagoParams | None = None) -> GraphResult:
     """Optimise ``graph``.
 
     ``spa`` starts from ``init`` (default the odometry chain; ``lago`` or the file's vertices);
@@ -54,6 +54,8 @@ def optimize(graph: PoseGraph, backend: str = "spa", init: str | None = None, re
     if backend == "lago" and init != "lago":
         raise UsageError("the lago backend computes its own initial estimate: use --init lago (or the spa backend)")
     kind = residual or graph.default_residual
+    spa_params = spa_params or SpaParams()
+    lago_params = lago_params or LagoParams()
     t0 = time.process_time()
     if init == "odometry":
         x0 = odometry_init(graph)
