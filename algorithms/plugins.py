@@ -26,6 +26,8 @@ BUILTIN: dict[str, dict[str, str]] = {
         "coreslam": "smokenav.algorithms.coreslam:CoreSlamMapper",
         "odometry": "smokenav.algorithms.odometry:OdometryMapper",
         "gmapping": "smokenav.algorithms.gmapping:GmappingMapper",
+        "karto": "smokenav.algorithms.karto:KartoMapper",
+        "lago": "smokenav.algorithms.lagoslam:LagoSlamMapper",
     },
     "filter": {
         "range-limit": "smokenav.algorithms.filters:RangeLimitFilter",

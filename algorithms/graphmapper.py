@@ -1,0 +1,180 @@
+"""The mapper around :class:`~smokenav.algorithms.graphslam.GraphFrontEnd`: odometry gating, a pose for
+every scan (nodes, and odometry fill-in between them), and the map rendered from the optimised nodes.
+
+Parameter names and defaults are slam_karto's (open_karto's Mapper), in SI units; open_karto squares
+three of them internally (distance and angle variance penalties, coarse loop variance), which appear
+here already squared.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from smokenav.core.errors import MapperError
+from smokenav.core.geometry import Pose2D
+from smokenav.core.log import Frame
+from smokenav.core.trajectory import Trajectory2D
+
+from . import kernels
+from .api import MapperOutput, SensorSetup
+from .beams import BeamProjector, Beams
+from .graphslam import FrontEndSettings, GraphBackend, GraphFrontEnd
+from .kernels import GridMap, UpdateModel
+from .params import param, validate
+from .poses import OdometryDelta, ScanPoses
+from .scanmatch import Penalties, SearchSpace
+
+
+@dataclass(frozen=True, slots=True)
+class GraphMapperParams:
+    minimum_travel_distance: float = param(0.2, "odometric travel since the last node that makes a scan a node", "m",
+                                           minimum=0.0)
+    minimum_travel_heading: float = param(0.174, "odometric rotation since the last node that makes a scan a node",
+                                          "rad", minimum=0.0)
+    scan_buffer_size: int = param(70, "nodes in the rolling buffer the sequential matcher matches against",
+                                  minimum=1)
+    scan_buffer_maximum_scan_distance: float = param(20.0, "largest distance between the buffer's first and last "
+                                                     "node", "m", minimum=0.0)
+    link_match_minimum_response_fine: float = param(0.8, "response a near chain must reach to be linked",
+                                                    minimum=0.0, maximum=1.0)
+    link_scan_maximum_distance: float = param(10.0, "reach of near-chain and buffer links", "m", minimum=0.0)
+    loop_search_maximum_distance: float = param(4.0, "loop candidates lie this close to the node", "m", minimum=0.0)
+    do_loop_closing: bool = param(True, "search for loop closures")
+    loop_match_minimum_chain_size: int = param(10, "nodes a candidate chain needs", minimum=1)
+    loop_match_maximum_variance_coarse: float = param(0.16, "largest positional variance of a coarse loop match",
+                                                      "m^2", minimum=0.0)
+    loop_match_minimum_response_coarse: float = param(0.8, "response a coarse loop match must exceed",
+                                                      minimum=0.0, maximum=1.0)
+    loop_match_minimum_response_fine: float = param(0.8, "response the fine loop match must reach",
+                                                    minimum=0.0, maximum=1.0)
+    correlation_search_space_dimension: float = param(0.3, "side of the sequential search window", "m",
+                                                      minimum=0.0)
+    correlation_search_space_resolution: float = param(0.01, "cell of the sequential correlation grid", "m",
+                                                       minimum=1e-4)
+    correlation_search_space_smear_deviation: float = param(0.03, "smear of the sequential correlation grid", "m",
+                                                            minimum=0.0)
+    loop_search_space_dimension: float = param(8.0, "side of the coarse loop search window", "m", minimum=0.0)
+    loop_search_space_resolution: float = param(0.05, "cell of the loop correlation grid", "m", minimum=1e-4)
+    loop_search_space_smear_deviation: float = param(0.03, "smear of the loop correlation grid", "m", minimum=0.0)
+    distance_variance_penalty: float = param(0.09, "sigma^2 of the distance penalty of sequential matches",
+                                             "m^2", minimum=1e-9)
+    angle_variance_penalty: float = param(0.1218, "sigma^2 of the angle penalty of sequential matches", "rad^2",
+                                          minimum=1e-9)
+    fine_search_angle_offset: float = param(0.00349, "angular step of the fine search", "rad", minimum=1e-6)
+    coarse_search_angle_offset: float = param(0.349, "half-width of the coarse angular search", "rad", minimum=0.0)
+    coarse_angle_resolution: float = param(0.0349, "angular step of the coarse search", "rad", minimum=1e-6)
+    minimum_angle_penalty: float = param(0.9, "floor of the angle penalty", minimum=0.0, maximum=1.0)
+    minimum_distance_penalty: float = param(0.5, "floor of the distance penalty", minimum=0.0, maximum=1.0)
+    use_scan_barycenter: bool = param(True, "measure distances between scan barycentres, not node positions")
+    range_threshold: float = param(12.0, "beams longer than this are not used (open_karto's RangeThreshold)", "m",
+                                   minimum=0.0)
+    min_points: int = param(10, "scans with fewer usable points are not made nodes", minimum=1)
+    resolution: float = param(0.05, "cell size of the rendered map", "m", minimum=0.005, maximum=1.0)
+    update_factor_free: float = param(0.4, "rendered map: occupancy a free observation moves a cell to",
+                                      minimum=0.01, maximum=0.5)
+    update_factor_occupied: float = param(0.9, "rendered map: occupancy an obstacle observation moves a cell to",
+                                          minimum=0.5, maximum=0.99)
+
+    def front_end(self) -> FrontEndSettings:
+        return FrontEndSettings(
+            self.minimum_travel_distance, self.minimum_travel_heading, self.scan_buffer_size,
+            self.scan_buffer_maximum_scan_distance, self.link_match_minimum_response_fine,
+            self.link_scan_maximum_distance, self.loop_search_maximum_distance, self.do_loop_closing,
+            self.loop_match_minimum_chain_size, self.loop_match_maximum_variance_coarse,
+            self.loop_match_minimum_response_coarse, self.loop_match_minimum_response_fine,
+            self.use_scan_barycenter,
+            SearchSpace(self.correlation_search_space_dimension, self.correlation_search_space_resolution,
+                        self.correlation_search_space_smear_deviation),
+            SearchSpace(self.loop_search_space_dimension, self.loop_search_space_resolution,
+                        self.loop_search_space_smear_deviation),
+            Penalties(self.distance_variance_penalty, self.angle_variance_penalty, self.minimum_distance_penalty,
+                      self.minimum_angle_penalty, self.coarse_search_angle_offset, self.coarse_angle_resolution,
+                      self.fine_search_angle_offset))
+
+
+class GraphMapper:
+    """Base of the graph mappers; subclasses name themselves and choose the back end."""
+
+    name: ClassVar[str] = ""
+    summary: ClassVar[str] = ""
+    Params: ClassVar[type] = GraphMapperParams
+    warmup = staticmethod(kernels.warmup)
+
+    def __init__(self, params: Any, sensor: SensorSetup, seed: int = 0) -> None:
+        validate(params, self.name)
+        self.p = params
+        self.sensor = sensor
+        self.front = GraphFrontEnd(params.front_end(), self.make_backend(params))
+        self.beams = BeamProjector(sensor.laser_mount, 0.0, params.range_threshold, 0.0)
+        self.odom = OdometryDelta()
+        self.poses = ScanPoses()
+        self.scans: list[Beams] = []
+        self.since = Pose2D()  # odometric motion since the last node
+        self.estimate = Pose2D()
+        self.online: list[tuple[int, float, float, float]] = []
+        self.without_odometry = 0
+
+    def make_backend(self, params: Any) -> GraphBackend:
+        raise NotImplementedError
+
+    def process(self, frame: Frame) -> Pose2D:
+        delta, from_odom = self.odom.step(frame.odometry)
+        if frame.odometry is None:
+            self.without_odometry += 1
+        self.since = self.since.compose(delta)
+        self.estimate = self.estimate.compose(delta)
+        last = len(self.scans) - 1
+        moved = (math.hypot(self.since.x, self.since.y) >= self.p.minimum_travel_distance
+                 or abs(self.since.theta) >= self.p.minimum_travel_heading
+                 or frame.odometry is None)  # without odometry every scan is matched
+        if last >= 0 and not moved:
+            return self._offset(frame.stamp_ns, last)
+        b = self.beams.project(frame.scan)
+        if b.hits.shape[0] < self.p.min_points:
+            return self._offset(frame.stamp_ns, last)
+        if last < 0:
+            guess = np.zeros(3)
+        else:
+            guess = Pose2D.from_array(self.front.graph.poses[last]).compose(self.since).as_array()
+        pose = self.front.add_scan(guess, b.hits)
+        self.scans.append(b)
+        self.poses.key(frame.stamp_ns, len(self.scans) - 1)
+        self.since = Pose2D()
+        self.estimate = Pose2D.from_array(pose)
+        self._record(frame.stamp_ns)
+        return self.estimate
+
+    def _offset(self, stamp_ns: int, last: int) -> Pose2D:
+        self.poses.offset(stamp_ns, last, self.since)
+        self._record(stamp_ns)
+        return self.estimate
+
+    def _record(self, stamp_ns: int) -> None:
+        e = self.estimate
+        self.online.append((stamp_ns, e.x, e.y, e.theta))
+
+    def state(self) -> dict[str, Any]:
+        """The node poses and the current estimate (for plots)."""
+        return {"pose": self.estimate, "nodes": self.front.graph.poses.copy()}
+
+    def finish(self) -> MapperOutput:
+        g = self.front.graph
+        if len(g) == 0:
+            raise MapperError(f"{self.name}: no scan had {self.p.min_points} or more usable points; no node was made")
+        grid = GridMap(self.p.resolution, (float(g.poses[0, 0]), float(g.poses[0, 1])))
+        model = UpdateModel(self.p.update_factor_free, self.p.update_factor_occupied)
+        for k, b in enumerate(self.scans):
+            sensor_xy, ends, hit = b.in_map(Pose2D.from_array(g.poses[k]))
+            grid.integrate(sensor_xy, ends, hit, model)
+        on = np.asarray(self.online, dtype=np.float64).reshape(-1, 4)
+        online = Trajectory2D(on[:, 0].astype(np.int64), on[:, 1:], "map")
+        info = {"nodes": len(g), "edges": len(g.edge_i), "loops_closed": self.front.loops_closed,
+                "loop_attempts": self.front.loop_attempts, "near_links": self.front.near_links,
+                "optimizations": self.front.optimizations, "backend": self.front.backend.name,
+                "scans_without_odometry": self.without_odometry}
+        return MapperOutput(grid.to_occupancy(), self.poses.trajectory(g.poses), len(g), info,
+                            {"online": online})

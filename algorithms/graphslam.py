@@ -1,0 +1,349 @@
+"""Graph-based SLAM front end shared by the Karto-style and LAGO-style mappers.
+
+Follows open_karto (Konolige et al., "Efficient Sparse Pose Adjustment for 2D Mapping", IROS 2010;
+the front end of SRI's Karto): a scan becomes a node when odometry says the robot travelled at least
+``minimum_travel_distance`` or turned ``minimum_travel_heading`` since the last node. Each node is
+matched (:mod:`.scanmatch`) against a rolling buffer of recent nodes and linked to the previous node
+and to the closest node of the buffer; it is also matched against every *near chain* (consecutive
+nodes within ``link_scan_maximum_distance`` that are not part of its own chain) and linked to the ones
+that respond well; its pose is the information-weighted mean of those matches. Loop closure takes
+chains of at least ``loop_match_minimum_chain_size`` nodes near the pose but not near it along the
+graph, matches coarsely over ``loop_search_space_dimension``, confirms with the fine matcher, adds
+the edge and calls the back end. Edges carry the inverse of the matcher's covariance, rotated into
+the frame of the edge's first node.
+
+The back end is pluggable (:class:`GraphBackend`): the comparison of Karto and LagoSLAM differs only
+there. Node poses are base_link poses; the matcher rotates scans about base_link.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .graph.model import PoseGraph, Residual
+from .scanmatch import CorrelativeMatcher, Match, Penalties, SearchSpace, facing_points_many
+
+
+@dataclass(frozen=True, slots=True)
+class FrontEndSettings:
+    """open_karto's Mapper parameters (slam_karto's names), SI units; variances in m² and rad²."""
+
+    minimum_travel_distance: float
+    minimum_travel_heading: float
+    scan_buffer_size: int
+    scan_buffer_maximum_scan_distance: float
+    link_match_minimum_response_fine: float
+    link_scan_maximum_distance: float
+    loop_search_maximum_distance: float
+    do_loop_closing: bool
+    loop_match_minimum_chain_size: int
+    loop_match_maximum_variance_coarse: float
+    loop_match_minimum_response_coarse: float
+    loop_match_minimum_response_fine: float
+    use_scan_barycenter: bool
+    sequential: SearchSpace
+    loop: SearchSpace
+    penalties: Penalties
+
+
+class GraphBackend(Protocol):
+    """Optimises the node poses of a pose graph (vertex 0 fixed)."""
+
+    name: str
+
+    def solve(self, graph: PoseGraph) -> NDArray[np.float64]: ...
+
+
+def _rotate_cov(cov: NDArray[np.float64], theta: float) -> NDArray[np.float64]:
+    """Covariance of a map-frame pose, expressed in a frame rotated by ``theta``."""
+    c, s = math.cos(theta), math.sin(theta)
+    j = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return j @ cov @ j.T
+
+
+def _between(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, math.remainder(b[2] - a[2], 2.0 * math.pi)])
+
+
+class ScanGraph:
+    """Nodes (pose, base-frame scan points) and edges (relative pose, information)."""
+
+    def __init__(self) -> None:
+        self.poses = np.zeros((0, 3))
+        self.local: list[NDArray[np.float64]] = []
+        self.bary: list[NDArray[np.float64]] = []  # barycentre of each scan, base frame
+        self.adj: list[list[int]] = []
+        self.edge_i: list[int] = []
+        self.edge_j: list[int] = []
+        self.edge_z: list[NDArray[np.float64]] = []
+        self.edge_info: list[NDArray[np.float64]] = []
+        self._edge_set: set[tuple[int, int]] = set()
+        self._world: dict[int, NDArray[np.float64]] = {}
+        self._ref = np.zeros((0, 2))
+
+    def __len__(self) -> int:
+        return self.poses.shape[0]
+
+    def add_node(self, pose: NDArray[np.float64], local: NDArray[np.float64]) -> int:
+        self.poses = np.vstack((self.poses, np.asarray(pose, dtype=np.float64)[None, :]))
+        self.local.append(np.ascontiguousarray(local, dtype=np.float64))
+        self.bary.append(local.mean(axis=0) if local.shape[0] else np.zeros(2))
+        self.adj.append([])
+        self._ref = np.vstack((self._ref, self._ref_of(len(self) - 1)[None, :]))
+        return len(self) - 1
+
+    def set_pose(self, k: int, pose: NDArray[np.float64]) -> None:
+        self.poses[k] = pose
+        self._world.pop(k, None)
+        self._ref[k] = self._ref_of(k)
+
+    def set_poses(self, poses: NDArray[np.float64]) -> None:
+        self.poses = np.asarray(poses, dtype=np.float64).copy()
+        self._world.clear()
+        self._ref = np.array([self._ref_of(k) for k in range(len(self))]).reshape(-1, 2)
+
+    def _ref_of(self, k: int) -> NDArray[np.float64]:
+        p = self.poses[k]
+        b = self.bary[k]
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return np.array([p[0] + c * b[0] - s * b[1], p[1] + s * b[0] + c * b[1]])
+
+    def reference(self, use_barycenter: bool) -> NDArray[np.float64]:
+        """(N, 2) reference positions: scan barycentres (open_karto's default) or node positions."""
+        return self._ref if use_barycenter else self.poses[:, :2]
+
+    def world(self, k: int) -> NDArray[np.float64]:
+        w = self._world.get(k)
+        if w is None:
+            p = self.poses[k]
+            c, s = math.cos(p[2]), math.sin(p[2])
+            loc = self.local[k]
+            w = np.empty_like(loc)
+            w[:, 0] = p[0] + c * loc[:, 0] - s * loc[:, 1]
+            w[:, 1] = p[1] + s * loc[:, 0] + c * loc[:, 1]
+            self._world[k] = w
+        return w
+
+    def add_edge(self, i: int, j: int, z: NDArray[np.float64], info: NDArray[np.float64]) -> bool:
+        if i == j or (i, j) in self._edge_set:
+            return False
+        self._edge_set.add((i, j))
+        self.edge_i.append(i)
+        self.edge_j.append(j)
+        self.edge_z.append(z)
+        self.edge_info.append(info)
+        self.adj[i].append(j)
+        self.adj[j].append(i)
+        return True
+
+    def pose_graph(self) -> PoseGraph:
+        n = len(self)
+        return PoseGraph(np.arange(n, dtype=np.int64), self.poses.copy(), np.asarray(self.edge_i, dtype=np.int64),
+                         np.asarray(self.edge_j, dtype=np.int64), np.asarray(self.edge_z).reshape(-1, 3),
+                         np.asarray(self.edge_info).reshape(-1, 3, 3), 0, "g2o", Residual.LAGO)
+
+
+class GraphFrontEnd:
+    """open_karto's Mapper::Process for one laser, with a pluggable back end."""
+
+    def __init__(self, settings: FrontEndSettings, backend: GraphBackend) -> None:
+        self.s = settings
+        self.backend = backend
+        self.graph = ScanGraph()
+        self.seq = CorrelativeMatcher(settings.sequential, settings.penalties)
+        self.loop = CorrelativeMatcher(settings.loop, settings.penalties)
+        self.running: list[int] = []
+        self.loops_closed = 0
+        self.loop_attempts = 0
+        self.near_links = 0
+        self.optimizations = 0
+
+    # --- matching helpers -------------------------------------------------------------------
+    def _refs(self, nodes: list[int], view: NDArray[np.float64]) -> NDArray[np.float64]:
+        if not nodes:
+            return np.zeros((0, 2))
+        parts = [self.graph.world(k) for k in nodes]
+        return facing_points_many(parts, view)
+
+    def _match(self, matcher: CorrelativeMatcher, local: NDArray[np.float64], guess: NDArray[np.float64],
+               nodes: list[int], penalize: bool, refine: bool) -> Match:
+        return matcher.match(local, guess, self._refs(nodes, guess[:2]), penalize, refine)
+
+    def _link(self, i: int, j: int, mean: NDArray[np.float64], cov: NDArray[np.float64]) -> None:
+        pi = self.graph.poses[i]
+        z = _between(pi, mean)
+        rel = _rotate_cov(cov, float(pi[2]))
+        rel = 0.5 * (rel + rel.T)
+        try:
+            info = np.linalg.inv(rel)
+        except np.linalg.LinAlgError:
+            info = np.linalg.pinv(rel)
+        self.graph.add_edge(i, j, z, 0.5 * (info + info.T))
+
+    def _closest(self, chain: list[int], k: int) -> int:
+        ref = self.graph.reference(self.s.use_scan_barycenter)
+        d = ((ref[chain] - ref[k]) ** 2).sum(axis=1)
+        return chain[int(np.argmin(d))]
+
+    def _link_chain(self, chain: list[int], k: int, mean: NDArray[np.float64], cov: NDArray[np.float64]) -> None:
+        c = self._closest(chain, k)
+        ref = self.graph.reference(self.s.use_scan_barycenter)
+        if ((ref[c] - ref[k]) ** 2).sum() < self.s.link_scan_maximum_distance ** 2 + 1e-9:
+            self._link(c, k, mean, cov)
+
+    def _near_linked(self, k: int, distance: float) -> set[int]:
+        """Nodes reachable from ``k`` along edges without leaving ``distance`` of it (open_karto's BFS)."""
+        ref = self.graph.reference(self.s.use_scan_barycenter)
+        inside = ((ref - ref[k]) ** 2).sum(axis=1) <= distance * distance - 1e-9
+        adj = self.graph.adj
+        seen = {k}
+        out: set[int] = set()
+        todo = [k]
+        while todo:
+            v = todo.pop()
+            if not inside[v]:
+                continue
+            out.add(v)
+            for u in adj[v]:
+                if u not in seen:
+                    seen.add(u)
+                    todo.append(u)
+        return out
+
+    def _near_chains(self, k: int) -> list[list[int]]:
+        ref = self.graph.reference(self.s.use_scan_barycenter)
+        d2 = ((ref - ref[k]) ** 2).sum(axis=1)
+        inside = d2 < self.s.link_scan_maximum_distance ** 2 + 1e-9
+        processed: set[int] = set()
+        chains = []
+        n = len(self.graph)
+        for v in sorted(self._near_linked(k, self.s.link_scan_maximum_distance)):
+            if v == k or v in processed:
+                continue
+            processed.add(v)
+            lo = v
+            while lo - 1 >= 0 and inside[lo - 1]:
+                lo -= 1
+            hi = v
+            while hi + 1 < n and inside[hi + 1]:
+                hi += 1
+            processed.update(range(lo, hi + 1))
+            if lo <= k <= hi:
+                continue  # the chain that holds the new node
+            chains.append(list(range(lo, hi + 1)))
+        return chains
+
+    # --- the pipeline -------------------------------------------------------------------------
+    def add_scan(self, guess: NDArray[np.float64], local: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Match, add and link one node (loop closure included); returns its pose."""
+        g = self.graph
+        if len(g) == 0:
+            k = g.add_node(guess, local)
+            self.running.append(k)
+            return g.poses[k].copy()
+        m = self._match(self.seq, local, guess, self.running, True, True)
+        k = g.add_node(m.pose, local)
+        self._link(k - 1, k, m.pose, m.covariance)
+        means, covs = [m.pose], [m.covariance]
+        self._link_chain(self.running, k, m.pose, m.covariance)
+        for chain in self._near_chains(k):
+            if len(chain) < self.s.loop_match_minimum_chain_size:
+                continue
+            nm = self._match(self.seq, local, g.poses[k], chain, False, True)
+            if nm.response > self.s.link_match_minimum_response_fine - 1e-9:
+                means.append(nm.pose)
+                covs.append(nm.covariance)
+                self._link_chain(chain, k, nm.pose, nm.covariance)
+                self.near_links += 1
+        if len(means) > 1:
+            g.set_pose(k, _weighted_mean(means, covs))
+        self._add_running(k)
+        if self.s.do_loop_closing:
+            self._try_close_loop(k)
+        return g.poses[k].copy()
+
+    def _add_running(self, k: int) -> None:
+        self.running.append(k)
+        p = self.graph.poses
+        while len(self.running) > self.s.scan_buffer_size or (
+                ((p[self.running[0], :2] - p[self.running[-1], :2]) ** 2).sum()
+                > self.s.scan_buffer_maximum_scan_distance ** 2 - 1e-9):
+            self.running.pop(0)
+
+    def _loop_candidates(self, k: int, start: int) -> tuple[list[int], int]:
+        ref = self.graph.reference(self.s.use_scan_barycenter)
+        near = self._near_linked(k, self.s.loop_search_maximum_distance)
+        inside = ((ref - ref[k]) ** 2).sum(axis=1) < self.s.loop_search_maximum_distance ** 2
+        n = len(self.graph)
+        chain: list[int] = []
+        i = start
+        while i < n:
+            if i == k:
+                i += 1
+                continue
+            if inside[i]:
+                if i in near:
+                    chain = []
+                else:
+                    chain.append(i)
+            else:
+                if len(chain) >= self.s.loop_match_minimum_chain_size:
+                    return chain, i + 1
+                chain = []
+                # jump to the next node inside the radius
+                nxt = np.flatnonzero(inside[i + 1:])
+                i = i + 1 + int(nxt[0]) if nxt.size else n
+                continue
+            i += 1
+        return [], n
+
+    def _try_close_loop(self, k: int) -> bool:
+        g = self.graph
+        closed = False
+        chain, start = self._loop_candidates(k, 0)
+        while chain:
+            self.loop_attempts += 1
+            local = g.local[k]
+            coarse = self._match(self.loop, local, g.poses[k], chain, False, False)
+            if (coarse.response > self.s.loop_match_minimum_response_coarse
+                    and coarse.covariance[0, 0] < self.s.loop_match_maximum_variance_coarse
+                    and coarse.covariance[1, 1] < self.s.loop_match_maximum_variance_coarse):
+                fine = self._match(self.seq, local, coarse.pose, chain, False, True)
+                if fine.response >= self.s.loop_match_minimum_response_fine:
+                    g.set_pose(k, fine.pose)
+                    self._link_chain(chain, k, fine.pose, fine.covariance)
+                    self.correct_poses()
+                    self.loops_closed += 1
+                    closed = True
+            chain, start = self._loop_candidates(k, start)
+        return closed
+
+    def correct_poses(self) -> None:
+        """Run the back end over the whole graph and move every node."""
+        if len(self.graph) < 2 or not self.graph.edge_i:
+            return
+        self.graph.set_poses(self.backend.solve(self.graph.pose_graph()))
+        self.optimizations += 1
+
+
+def _weighted_mean(means: list[NDArray[np.float64]], covs: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+    """Information-weighted mean of poses (headings unwrapped around the first)."""
+    ref = means[0][2]
+    acc_info = np.zeros((3, 3))
+    acc = np.zeros(3)
+    for m, c in zip(means, covs):
+        v = m.copy()
+        v[2] = ref + math.remainder(v[2] - ref, 2.0 * math.pi)
+        inf = np.linalg.pinv(c)
+        acc_info += inf
+        acc += inf @ v
+    out = np.linalg.solve(acc_info, acc)
+    out[2] = math.remainder(out[2], 2.0 * math.pi)
+    return out

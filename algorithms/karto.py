@@ -1,0 +1,43 @@
+"""Karto-style mapper: open_karto's front end with Sparse Pose Adjustment as the back end.
+
+Konolige, Grisetti, Kümmerle, Burgard, Limketkai & Vincent, "Efficient Sparse Pose Adjustment for 2D
+Mapping", IROS 2010 (the solver slam_karto ships); front end in :mod:`.graphslam`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .graph.model import PoseGraph, Residual
+from .graph.spa import SpaParams, spa
+from .graphmapper import GraphMapper, GraphMapperParams
+from .params import param
+
+
+@dataclass(frozen=True, slots=True)
+class KartoParams(GraphMapperParams):
+    spa_max_iterations: int = param(40, "SPA linearisations per loop closure", minimum=1)
+
+
+class SpaBackend:
+    name = "spa"
+
+    def __init__(self, max_iterations: int) -> None:
+        self.params = SpaParams(max_iterations=max_iterations)
+
+    def solve(self, graph: PoseGraph) -> NDArray[np.float64]:
+        return spa(graph, graph.poses, Residual.LAGO, self.params).poses
+
+
+class KartoMapper(GraphMapper):
+    """Correlative scan matching, loop closure, SPA (open_karto + slam_karto's solver)."""
+
+    name = "karto"
+    summary = "Karto-style graph SLAM: correlative matching, loop closure, sparse pose adjustment (Konolige et al. 2010)"
+    Params = KartoParams
+
+    def make_backend(self, params: KartoParams) -> SpaBackend:
+        return SpaBackend(params.spa_max_iterations)

@@ -1,0 +1,169 @@
+"""open_karto's correlative scan matcher: coarse-to-fine search with response-weighted covariance.
+
+Olson, "Real-time correlative scan matching", ICRA 2009, in the form open_karto implements it:
+the coarse search visits every second cell of the search window over ±coarse angle offset, the
+positional covariance is the response-weighted second moment of the cells whose (best-over-angles)
+response is within 0.1 of the best, floored at 0.1·step² and divided by the best response; the fine
+search visits the 3 × 3 cells around the best at the fine angle resolution over ±½ coarse step and
+gives the angular variance the same way. Poses sharing the best response are averaged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .kernels.correlative import correlate, fill_grid, smear_kernel, valid_points_many
+
+MAX_VARIANCE = 500.0
+
+
+@dataclass(frozen=True, slots=True)
+class SearchSpace:
+    """One matcher's window: side length, cell size and smear of its correlation grid."""
+
+    dimension: float  # m, side of the square translation window
+    resolution: float  # m
+    smear_deviation: float  # m
+
+
+@dataclass(frozen=True, slots=True)
+class Penalties:
+    distance_variance: float  # m², σ² of the distance penalty
+    angle_variance: float  # rad²
+    minimum_distance: float
+    minimum_angle: float
+    coarse_angle_offset: float  # rad, half-width of the coarse angular window
+    coarse_angle_resolution: float  # rad
+    fine_angle_resolution: float  # rad
+
+
+@dataclass(frozen=True, slots=True)
+class Match:
+    pose: NDArray[np.float64]  # (3,) sensor pose in the map frame
+    covariance: NDArray[np.float64]  # (3, 3), map frame
+    response: float  # best response in [0, 1]
+
+
+class CorrelativeMatcher:
+    """Matches a scan (sensor-frame points) against reference points in the map frame."""
+
+    def __init__(self, space: SearchSpace, penalties: Penalties) -> None:
+        self.space = space
+        self.pen = penalties
+        self.kernel = smear_kernel(space.resolution, space.smear_deviation)
+        self.half_cells = int(round(0.5 * space.dimension / space.resolution))
+
+    def _grid(self, local: NDArray[np.float64], centre: NDArray[np.float64], angles: NDArray[np.float64],
+              ref: NDArray[np.float64]) -> tuple[NDArray[np.uint8], float, float]:
+        """The correlation grid over every cell the scan can reach from the search window."""
+        res = self.space.resolution
+        th = centre[2] + angles[[0, angles.size // 2, -1]]
+        c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+        wx = c * local[None, :, 0] - s * local[None, :, 1]
+        wy = s * local[None, :, 0] + c * local[None, :, 1]
+        # the rotation between two extreme angles bulges the arc by at most r·(1 − cos(Δ/2))
+        bulge = float(np.sqrt((local ** 2).sum(axis=1)).max()) * (1.0 - math.cos(0.5 * float(np.ptp(angles))))
+        margin = (self.half_cells + self.kernel.shape[0] + 2) * res + bulge
+        x0, x1 = centre[0] + wx.min() - margin, centre[0] + wx.max() + margin
+        y0, y1 = centre[1] + wy.min() - margin, centre[1] + wy.max() + margin
+        ox, oy = math.floor(x0 / res) * res, math.floor(y0 / res) * res
+        w = int(math.ceil((x1 - ox) / res)) + 1
+        h = int(math.ceil((y1 - oy) / res)) + 1
+        grid = np.zeros((h, w), dtype=np.uint8)
+        kr = (self.kernel.shape[0] // 2 + 1) * res
+        near = ref[(ref[:, 0] > ox - kr) & (ref[:, 0] < ox + w * res + kr)
+                   & (ref[:, 1] > oy - kr) & (ref[:, 1] < oy + h * res + kr)]
+        fill_grid(grid, ox, oy, res, np.ascontiguousarray(near), self.kernel)
+        return grid, ox, oy
+
+    def match(self, local: NDArray[np.float64], guess: NDArray[np.float64], ref: NDArray[np.float64],
+              penalize: bool = True, refine: bool = True) -> Match:
+        """Best pose of the points ``local`` (sensor frame, (N, 2)) near ``guess`` against ``ref`` (map frame)."""
+        guess = np.asarray(guess, dtype=np.float64)
+        if local.shape[0] == 0 or ref.shape[0] == 0:
+            cov = np.diag([MAX_VARIANCE, MAX_VARIANCE, 4.0 * self.pen.coarse_angle_resolution ** 2])
+            return Match(guess.copy(), cov, 0.0)
+        res = self.space.resolution
+        p = self.pen
+        n_half = self.half_cells // 2  # coarse: every second cell
+        na = int(round(2.0 * p.coarse_angle_offset / p.coarse_angle_resolution)) + 1
+        angles = -p.coarse_angle_offset + p.coarse_angle_resolution * np.arange(na)
+        grid, ox, oy = self._grid(local, guess, angles, ref)
+        resp = correlate(grid, ox, oy, res, local, guess[0], guess[1], guess[2], n_half, 2, angles, penalize,
+                         p.distance_variance, p.angle_variance, p.minimum_distance, p.minimum_angle)
+        best, mean = self._best(resp, guess, 2 * res, angles, n_half)
+        cov = self._positional_covariance(resp.max(axis=0), best, mean, guess, 2 * res, n_half)
+        if refine:
+            nf = int(round(p.coarse_angle_resolution / p.fine_angle_resolution)) + 1
+            fine_angles = -0.5 * p.coarse_angle_resolution + p.fine_angle_resolution * np.arange(nf)
+            centre = mean
+            fr = correlate(grid, ox, oy, res, local, centre[0], centre[1], centre[2], 1, 1, fine_angles, penalize,
+                           p.distance_variance, p.angle_variance, p.minimum_distance, p.minimum_angle)
+            best, mean = self._best(fr, centre, res, fine_angles, 1)
+            cov[2, 2] = self._angular_variance(fr, best, mean, centre, fine_angles, res)
+        return Match(mean, cov, min(best, 1.0))
+
+    @staticmethod
+    def _best(resp: NDArray[np.float64], centre: NDArray[np.float64], step: float, angles: NDArray[np.float64],
+              n_half: int) -> tuple[float, NDArray[np.float64]]:
+        best = float(resp.max())
+        a, iy, ix = np.nonzero(resp >= best - 1e-12) if best > 0 else (np.array([angles.size // 2]),
+                                                                      np.array([n_half]), np.array([n_half]))
+        x = centre[0] + (ix - n_half) * step
+        y = centre[1] + (iy - n_half) * step
+        th = centre[2] + angles[a]
+        heading = math.atan2(float(np.sin(th).mean()), float(np.cos(th).mean()))
+        return best, np.array([float(x.mean()), float(y.mean()), heading])
+
+    def _positional_covariance(self, pos_resp: NDArray[np.float64], best: float, mean: NDArray[np.float64],
+                               centre: NDArray[np.float64], step: float, n_half: int) -> NDArray[np.float64]:
+        cov = np.eye(3)
+        if best < 1e-9:
+            return np.diag([MAX_VARIANCE, MAX_VARIANCE, 4.0 * self.pen.coarse_angle_resolution ** 2])
+        off = (np.arange(2 * n_half + 1) - n_half) * step
+        ox, oy = np.meshgrid(off, off)  # [iy, ix]
+        dx, dy = mean[0] - centre[0], mean[1] - centre[1]
+        sel = pos_resp >= best - 0.1
+        w = pos_resp[sel]
+        norm = float(w.sum())
+        if norm > 1e-9:
+            ex, ey = ox[sel] - dx, oy[sel] - dy
+            vxx = max(float((ex * ex * w).sum() / norm), 0.1 * step * step)
+            vyy = max(float((ey * ey * w).sum() / norm), 0.1 * step * step)
+            vxy = float((ex * ey * w).sum() / norm)
+            cov[0, 0], cov[1, 1] = vxx / best, vyy / best
+            cov[0, 1] = cov[1, 0] = vxy / best
+        cov[2, 2] = 4.0 * self.pen.coarse_angle_resolution ** 2
+        if cov[0, 0] == 0.0:
+            cov[0, 0] = MAX_VARIANCE
+        if cov[1, 1] == 0.0:
+            cov[1, 1] = MAX_VARIANCE
+        return cov
+
+    def _angular_variance(self, resp: NDArray[np.float64], best: float, mean: NDArray[np.float64],
+                          centre: NDArray[np.float64], angles: NDArray[np.float64], res: float) -> float:
+        ix = int(np.clip(round((mean[0] - centre[0]) / res), -1, 1)) + 1
+        iy = int(np.clip(round((mean[1] - centre[1]) / res), -1, 1)) + 1
+        prof = resp[:, iy, ix]
+        best_angle = math.remainder(mean[2] - centre[2], 2.0 * math.pi)
+        sel = prof >= best - 0.1
+        norm = float(prof[sel].sum())
+        step = self.pen.fine_angle_resolution
+        if norm <= 1e-9:
+            return 1000.0 * step * step
+        acc = float((((angles[sel] - best_angle) ** 2) * prof[sel]).sum())
+        if acc < 1e-9:
+            acc = step * step
+        return acc / norm
+
+
+def facing_points_many(scans: list[NDArray[np.float64]], view: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The points of several scans (map frame, beam order) that face ``view`` (open_karto's FindValidPoints)."""
+    starts = np.zeros(len(scans) + 1, dtype=np.int64)
+    np.cumsum([s.shape[0] for s in scans], out=starts[1:])
+    pts = np.vstack(scans) if scans else np.zeros((0, 2))
+    return pts[valid_points_many(pts, starts, float(view[0]), float(view[1]))]
