@@ -7,6 +7,7 @@ Mapping", IROS 2010 (the solver slam_karto ships); front end in :mod:`.graphslam
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +39,8 @@ class KartoMapper(GraphMapper):
     name = "karto"
     summary = "Karto-style graph SLAM: correlative matching, loop closure, sparse pose adjustment (Konolige et al. 2010)"
     Params = KartoParams
+    # open_karto ignores beams beyond 12 m; 20 m measured better on all three shared logs (see README)
+    presets: ClassVar[dict[str, KartoParams]] = {"long-range": KartoParams(range_threshold=20.0)}
 
     def make_backend(self, params: KartoParams) -> SpaBackend:
         return SpaBackend(params.spa_max_iterations)

@@ -10,6 +10,7 @@ the optimiser, as in the SmokeNav study.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,6 +48,7 @@ class LagoSlamMapper(GraphMapper):
     name = "lago"
     summary = "LAGO-style graph SLAM: Karto's front end, linear-approximation back end (Carlone et al. 2011)"
     Params = LagoSlamParams
+    presets: ClassVar[dict[str, LagoSlamParams]] = {"long-range": LagoSlamParams(range_threshold=20.0)}
 
     def make_backend(self, params: LagoSlamParams) -> LagoBackend:
         return LagoBackend(params.refine, params.lago_tree)

@@ -3,7 +3,8 @@
 The pinned small log is the ideal simulated ``mrl-arena`` trial 1 (805 scans of 682 beams), built in
 memory; its map score goes into ``extra_info``. The real-log cases (Intel: 13,631 scans of 180
 beams; tinySLAM exp2: 641 scans of 682 beams) run when the shared logs are present and skip
-otherwise (gmapping on Intel takes a few minutes: deselect it with ``-k "not gmapping"`` for a quick run); Intel's Kümmerle relations error goes into ``extra_info``. Each mapper case times one
+otherwise (gmapping on Intel takes a few minutes, karto and lago one: deselect them with
+``-k "not gmapping and not karto and not lago"`` for a quick run); Intel's Kümmerle relations error goes into ``extra_info``. Each mapper case times one
 whole run (the median over rounds is the figure to quote); ``cpu_ms_per_scan`` in ``extra_info``
 is the framework's own per-scan CPU measurement of the last round.
 """
@@ -19,6 +20,8 @@ import pytest
 from smokenav.algorithms.coreslam import CoreSlamMapper
 from smokenav.algorithms.gmapping import GmappingMapper
 from smokenav.algorithms.hector import HectorMapper
+from smokenav.algorithms.karto import KartoMapper
+from smokenav.algorithms.lagoslam import LagoSlamMapper
 from smokenav.algorithms.kernels import MapPyramid, UpdateModel, gauss_newton_match, update_rays, warmup
 from smokenav.algorithms.kernels.holes import rmhc_search
 from smokenav.algorithms.odometry import OdometryMapper
@@ -32,6 +35,8 @@ MAPPERS = {
     "hector-odom": (HectorMapper, ["use_odometry=true"]),
     "coreslam": (CoreSlamMapper, []),
     "gmapping": (GmappingMapper, []),
+    "karto": (KartoMapper, []),
+    "lago": (LagoSlamMapper, []),
     "odometry": (OdometryMapper, []),
 }
 
@@ -73,7 +78,7 @@ def _real(name: str):
         return r, open_log(name)
 
 
-@pytest.mark.parametrize("key", ["hector", "hector-odom", "coreslam", "gmapping"])
+@pytest.mark.parametrize("key", ["hector", "hector-odom", "coreslam", "gmapping", "karto", "lago"])
 @pytest.mark.parametrize("dataset", ["intel", "tinyslam-exp2"])
 def test_mapper_on_real_logs(benchmark, dataset, key) -> None:
     r, log = _real(dataset)

@@ -40,7 +40,8 @@ def test_shipped_suites_load_and_expand() -> None:
     assert {"default", "study", "real", "quick"} <= set(shipped_suites())
     runs = {n: load_suite(n).runs() for n in ("study", "real", "quick", "default")}
     assert len(runs["default"]) == len(runs["study"]) + len(runs["real"])
-    assert {r.mapper.label for r in runs["real"]} == {"hector", "hector-odom", "coreslam", "gmapping", "odometry"}
+    assert {r.mapper.label for r in runs["real"]} == {"hector", "hector-odom", "coreslam", "gmapping", "karto",
+                                                          "lago", "odometry"}
     assert any("+odom-systematic" in r.dataset.log for r in runs["study"])
 
 

@@ -124,3 +124,18 @@ def test_coreslam_maps_the_tinyslam_log_with_a_pose_per_scan(real_data) -> None:
     assert res.output.grid.occupied().sum() > 1000
     path = res.output.trajectory.path_length()
     assert 20.0 < path < 200.0  # the robot's odometry path is within this range
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mapper", ["karto", "lago"])
+def test_graph_mappers_on_mit_csail_are_within_a_fifth_of_open_karto(real_data, mapper) -> None:
+    """open_karto (with slam_karto's SPA) reaches 0.038 m on MIT CSAIL; we hold both graph mappers to
+    1.2 times that, on every relation, and check that loops were closed."""
+    from smokenav.metrics.relations import relations_error
+
+    rel = read_relations(real_data / "mit-csail" / "mit-csail.relations")
+    log, res = _run_real("mit-csail", mapper, [])
+    e = relations_error(res.output.trajectory, rel)
+    assert e.matched == e.total
+    assert e.trans_abs_mean < 1.2 * 0.038 and e.rot_abs_mean_deg < 1.5
+    assert res.output.info["loops_closed"] >= 1

@@ -81,8 +81,7 @@ def fill_grid(grid: NDArray[np.uint8], ox: float, oy: float, resolution: float, 
                 if xx < 0 or xx >= w:
                     continue
                 v = kernel[i + half, j + half]
-                if v > grid[yy, xx]:
-                    grid[yy, xx] = v
+                grid[yy, xx] = max(grid[yy, xx], v)
 
 
 @njit(cache=True)

@@ -15,6 +15,8 @@ mappers:
   - {name: hector, params: {use_odometry: true}, label: hector-odom}
   - coreslam
   - gmapping
+  - karto
+  - lago
   - odometry
 seeds: [0]
 metrics: [map, trajectory, relations, cpu]

@@ -24,6 +24,8 @@ mappers:
   - {name: hector, params: {map_levels: 5, map_resolution: 0.025}, label: hector}
   - coreslam
   - gmapping
+  - karto
+  - lago
   - odometry
 seeds: [0]
 metrics: [map, trajectory, cpu]

@@ -1,0 +1,136 @@
+"""Graph mappers: the correlative matcher, the shared front end, karto and lago on a known world."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from smokenav.algorithms.api import sensor_setup
+from smokenav.algorithms.graph.linearize import chi2
+from smokenav.algorithms.graph.model import Residual
+from smokenav.algorithms.graphmapper import GraphMapperParams
+from smokenav.algorithms.graphslam import _weighted_mean
+from smokenav.algorithms.karto import KartoMapper, KartoParams
+from smokenav.algorithms.kernels.correlative import valid_points
+from smokenav.algorithms.lagoslam import LagoSlamMapper, LagoSlamParams
+from smokenav.algorithms.runner import Stage, run_mapper
+from smokenav.algorithms.scanmatch import CorrelativeMatcher
+from smokenav.datasets.sim.simulate import simulate_trial, to_log
+from smokenav.metrics.mapscore import score_map
+from smokenav.metrics.trajectory import ate
+
+from smokenav.testing import MapperContract
+
+
+class TestKartoContract(MapperContract):
+    mapper = KartoMapper
+
+
+class TestLagoContract(MapperContract):
+    mapper = LagoSlamMapper
+
+
+def _room(n: int = 400) -> np.ndarray:
+    """Points on the walls of an L-shaped room (map frame), 5 mm apart, with a pillar."""
+    segs = [((0, 0), (6, 0)), ((6, 0), (6, 3)), ((6, 3), (3, 3)), ((3, 3), (3, 5)), ((3, 5), (0, 5)),
+            ((0, 5), (0, 0)), ((1.5, 1.5), (2.0, 1.5)), ((2.0, 1.5), (2.0, 2.0))]
+    pts = []
+    for (x0, y0), (x1, y1) in segs:
+        m = max(2, int(math.hypot(x1 - x0, y1 - y0) / 0.005))
+        t = np.linspace(0, 1, m)
+        pts.append(np.column_stack([x0 + t * (x1 - x0), y0 + t * (y1 - y0)]))
+    return np.vstack(pts)
+
+
+def _scan_from(pose: np.ndarray, world: np.ndarray, step: int = 7) -> np.ndarray:
+    """Every step-th room point expressed in the sensor frame at ``pose`` (a dense 'scan')."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    d = world[::step] - pose[:2]
+    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+
+
+@pytest.mark.parametrize("penalize", [False, True])
+@pytest.mark.parametrize("offset", [(0.06, -0.04, 0.05), (-0.1, 0.08, -0.12), (0.0, 0.0, 0.0), (0.013, 0.027, 0.3)])
+def test_sequential_matcher_recovers_a_known_offset(offset: tuple[float, float, float], penalize: bool) -> None:
+    room = _room()
+    truth = np.array([2.2, 1.1, 0.3])
+    local = _scan_from(truth, room)
+    guess = truth + np.array(offset)
+    m = CorrelativeMatcher(GraphMapperParams().front_end().sequential, GraphMapperParams().front_end().penalties)
+    res = m.match(local, guess, room, penalize=penalize, refine=True)
+    assert res.response > 0.9
+    # within one 0.01 m cell per axis; the odometry penalty may pull one more cell towards the guess
+    cells = 2 if penalize else 1
+    assert np.abs(res.pose[:2] - truth[:2]).max() <= 0.01 * cells + 1e-9
+    # the angle: one fine step (0.0035 rad), plus what a one-cell translation error trades for at the
+    # room's 2-3 m ranges (0.01 m / 3 m = 0.0033 rad), plus the penalty's pull when it is on
+    assert abs(math.remainder(res.pose[2] - truth[2], 2 * math.pi)) <= 0.0035 * (cells + 1)
+    assert np.all(np.linalg.eigvalsh(res.covariance) > 0)
+
+
+def test_loop_matcher_finds_a_pose_far_outside_the_sequential_window() -> None:
+    room = _room()
+    truth = np.array([4.0, 1.5, -0.2])
+    local = _scan_from(truth, room)
+    fe = GraphMapperParams().front_end()
+    coarse = CorrelativeMatcher(fe.loop, fe.penalties).match(local, truth + [1.3, -0.9, 0.15], room, False, False)
+    assert np.hypot(*(coarse.pose[:2] - truth[:2])) < 0.1
+    fine = CorrelativeMatcher(fe.sequential, fe.penalties).match(local, coarse.pose, room, False, True)
+    assert np.abs(fine.pose[:2] - truth[:2]).max() <= 0.01 + 1e-9  # one cell per axis
+
+
+def test_covariance_is_larger_along_a_corridor_than_across_it() -> None:
+    t = np.linspace(-4, 4, 1600)
+    corridor = np.vstack([np.column_stack([t, np.full_like(t, -1.0)]), np.column_stack([t, np.full_like(t, 1.0)])])
+    pose = np.array([0.0, 0.0, 0.0])
+    local = _scan_from(pose, corridor, 5)
+    fe = GraphMapperParams().front_end()
+    res = CorrelativeMatcher(fe.sequential, fe.penalties).match(local, pose, corridor, True, True)
+    assert res.covariance[0, 0] > 5 * res.covariance[1, 1]
+
+
+def test_valid_points_drop_the_far_side_of_a_wall() -> None:
+    # a wall along y = 1 scanned left to right from below (counter-clockwise seen from (0, 0))
+    x = np.linspace(2.0, -2.0, 41)
+    wall = np.column_stack([x, np.ones_like(x)])
+    # facing the view point: kept, except the points after the last step of more than 0.1 m (as open_karto)
+    assert valid_points(wall, 0.0, 0.0)[:-2].all()
+    assert not valid_points(wall, 0.0, 2.0).any()  # seen from behind: dropped
+
+
+def test_weighted_mean_follows_the_more_certain_estimate() -> None:
+    a, b = np.array([1.0, 0.0, math.pi - 0.01]), np.array([1.2, 0.0, -math.pi + 0.01])
+    m = _weighted_mean([a, b], [np.diag([1e-4, 1e-4, 1e-4]), np.diag([1e-2, 1e-2, 1e-2])])
+    assert 1.0 < m[0] < 1.01 and abs(math.remainder(m[2] - math.pi, 2 * math.pi)) < 0.01
+
+
+@pytest.fixture(scope="module", params=["1", "3"])
+def arena(request):
+    sim = simulate_trial("mrl-arena", request.param, seed=0)
+    return sim, to_log(sim)
+
+
+# The same bounds as the other mappers on the ideal arena (kNN <= 4 ground-truth cells, less than one
+# map cell; reverse error <= 2 cells; ATE <= 0.02 m).
+@pytest.mark.parametrize("cls,params", [(KartoMapper, KartoParams()), (LagoSlamMapper, LagoSlamParams())])
+def test_graph_mappers_map_the_ideal_arena_within_bounds(arena, cls, params) -> None:
+    sim, log = arena
+    r = run_mapper(log, Stage(cls.name, cls, params), 0)
+    s = score_map(r.output.grid, sim.world.ground_truth_map())
+    assert s.converged and s.knn_error_cells <= 4.0 and s.reverse_error_cells <= 2.0, s.as_dict()
+    e = ate(r.output.trajectory, sim.truth)
+    assert e.matched == len(log) and e.translation_m.rmse <= 0.02
+    assert r.output.info["nodes"] == r.output.scans_processed > 50
+
+
+def test_loop_closure_edges_are_consistent_with_the_optimised_graph(arena) -> None:
+    """After optimisation every edge is nearly satisfied: chi2 per edge is small."""
+    _, log = arena
+    m = KartoMapper(KartoParams(), sensor_setup(log), 0)
+    for f in log:
+        m.process(f)
+    m.front.correct_poses()
+    g = m.front.graph.pose_graph()
+    assert g.n_edges > g.n_poses - 1  # more than the chain: buffer, near-chain or loop links
+    assert chi2(g, g.poses, Residual.LAGO) / g.n_edges < 3.0  # about one per residual dimension or less
