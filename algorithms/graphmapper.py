@@ -3,14 +3,16 @@ every scan (nodes, and odometry fill-in between them), and the map rendered from
 
 Parameter names and defaults are slam_karto's (open_karto's Mapper), in SI units; open_karto squares
 three of them internally (distance and angle variance penalties, coarse loop variance), which appear
-here already squared.
+here already squared. Two defaults differ, both measured on the shared logs (README): beams are used
+to 20 m (open_karto: 12 m), and scans between nodes are matched against the node buffer for their
+pose (``fill_in=match``) instead of composed from odometry. The ``open-karto`` preset restores both.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -70,9 +72,12 @@ class GraphMapperParams:
     minimum_angle_penalty: float = param(0.9, "floor of the angle penalty", minimum=0.0, maximum=1.0)
     minimum_distance_penalty: float = param(0.5, "floor of the distance penalty", minimum=0.0, maximum=1.0)
     use_scan_barycenter: bool = param(True, "measure distances between scan barycentres, not node positions")
-    range_threshold: float = param(12.0, "beams longer than this are not used (open_karto's RangeThreshold)", "m",
-                                   minimum=0.0)
+    range_threshold: float = param(20.0, "beams longer than this are not used (open_karto's RangeThreshold, 12 m "
+                                   "there)", "m", minimum=0.0)
     min_points: int = param(10, "scans with fewer usable points are not made nodes", minimum=1)
+    fill_in: Literal["odometry", "match"] = param(
+        "match", "poses of scans between nodes: the last node composed with odometry (as the open_karto "
+        "anchor is scored), or each scan matched against the node buffer and kept relative to the last node")
     resolution: float = param(0.05, "cell size of the rendered map", "m", minimum=0.005, maximum=1.0)
     update_factor_free: float = param(0.4, "rendered map: occupancy a free observation moves a cell to",
                                       minimum=0.01, maximum=0.5)
@@ -131,11 +136,18 @@ class GraphMapper:
         moved = (math.hypot(self.since.x, self.since.y) >= self.p.minimum_travel_distance
                  or abs(self.since.theta) >= self.p.minimum_travel_heading
                  or frame.odometry is None)  # without odometry every scan is matched
-        if last >= 0 and not moved:
+        if last >= 0 and not moved and self.p.fill_in == "odometry":
             return self._offset(frame.stamp_ns, last)
         b = self.beams.project(frame.scan)
         if b.hits.shape[0] < self.p.min_points:
             return self._offset(frame.stamp_ns, last)
+        if last >= 0 and not moved:  # fill_in == "match"
+            node = Pose2D.from_array(self.front.graph.poses[last])
+            est = Pose2D.from_array(self.front.localize(node.compose(self.since).as_array(), b.hits))
+            self.poses.offset(frame.stamp_ns, last, node.between(est))
+            self.estimate = est
+            self._record(frame.stamp_ns)
+            return est
         if last < 0:
             guess = np.zeros(3)
         else:

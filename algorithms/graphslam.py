@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .graph.model import PoseGraph, Residual
-from .scanmatch import CorrelativeMatcher, Match, Penalties, SearchSpace, facing_points_many
+from .scanmatch import CorrelativeMatcher, Match, Penalties, PreparedGrid, SearchSpace, facing_points_many
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,6 +164,8 @@ class GraphFrontEnd:
         self.loop_attempts = 0
         self.near_links = 0
         self.optimizations = 0
+        self._fill: PreparedGrid | None = None
+        self._fill_key: tuple[int, int] | None = None
 
     # --- matching helpers -------------------------------------------------------------------
     def _refs(self, nodes: list[int], view: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -268,6 +270,23 @@ class GraphFrontEnd:
         if self.s.do_loop_closing:
             self._try_close_loop(k)
         return g.poses[k].copy()
+
+    def localize(self, guess: NDArray[np.float64], local: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Pose of a scan that is not made a node: the sequential match against the buffer, nothing added.
+
+        The correlation grid is built once per node (over the last node's reach, reference points facing
+        the last node) and reused for every scan until the next node or optimisation.
+        """
+        g = self.graph
+        if not self.running or len(g) == 0:
+            return np.asarray(guess, dtype=np.float64)
+        key = (len(g), self.optimizations)
+        if self._fill_key != key:
+            last = len(g) - 1
+            self._fill = self.seq.prepare(g.local[last], g.poses[last], self._refs(self.running, g.poses[last, :2]))
+            self._fill_key = key
+        assert self._fill is not None
+        return self.seq.match(local, guess, None, True, True, prepared=self._fill).pose
 
     def _add_running(self, k: int) -> None:
         self.running.append(k)

@@ -39,8 +39,8 @@ class KartoMapper(GraphMapper):
     name = "karto"
     summary = "Karto-style graph SLAM: correlative matching, loop closure, sparse pose adjustment (Konolige et al. 2010)"
     Params = KartoParams
-    # open_karto ignores beams beyond 12 m; 20 m measured better on all three shared logs (see README)
-    presets: ClassVar[dict[str, KartoParams]] = {"long-range": KartoParams(range_threshold=20.0)}
+    presets: ClassVar[dict[str, KartoParams]] = {
+        "open-karto": KartoParams(range_threshold=12.0, fill_in="odometry")}
 
     def make_backend(self, params: KartoParams) -> SpaBackend:
         return SpaBackend(params.spa_max_iterations)

@@ -48,7 +48,8 @@ class LagoSlamMapper(GraphMapper):
     name = "lago"
     summary = "LAGO-style graph SLAM: Karto's front end, linear-approximation back end (Carlone et al. 2011)"
     Params = LagoSlamParams
-    presets: ClassVar[dict[str, LagoSlamParams]] = {"long-range": LagoSlamParams(range_threshold=20.0)}
+    presets: ClassVar[dict[str, LagoSlamParams]] = {
+        "open-karto": LagoSlamParams(range_threshold=12.0, fill_in="odometry")}
 
     def make_backend(self, params: LagoSlamParams) -> LagoBackend:
         return LagoBackend(params.refine, params.lago_tree)

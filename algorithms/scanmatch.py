@@ -16,9 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .kernels.correlative import correlate, fill_grid, smear_kernel, valid_points_many
+from .kernels.correlative import correlate, correlate_pruned, fill_grid, smear_kernel, valid_points_many, window_max
 
 MAX_VARIANCE = 500.0
+COVARIANCE_WINDOW = 0.1  # responses within this of the best shape the covariance (open_karto)
+PRUNE_BLOCK = 8  # positions per side of a branch-and-bound block
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +41,16 @@ class Penalties:
     coarse_angle_offset: float  # rad, half-width of the coarse angular window
     coarse_angle_resolution: float  # rad
     fine_angle_resolution: float  # rad
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PreparedGrid:
+    """A correlation grid built once and matched against many times (its reference points fixed)."""
+
+    grid: NDArray[np.uint8]
+    origin_x: float
+    origin_y: float
+    empty: bool
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,21 +92,49 @@ class CorrelativeMatcher:
         fill_grid(grid, ox, oy, res, np.ascontiguousarray(near), self.kernel)
         return grid, ox, oy
 
-    def match(self, local: NDArray[np.float64], guess: NDArray[np.float64], ref: NDArray[np.float64],
-              penalize: bool = True, refine: bool = True) -> Match:
-        """Best pose of the points ``local`` (sensor frame, (N, 2)) near ``guess`` against ``ref`` (map frame)."""
-        guess = np.asarray(guess, dtype=np.float64)
+    def prepare(self, local: NDArray[np.float64], centre: NDArray[np.float64], ref: NDArray[np.float64]
+                ) -> PreparedGrid:
+        """The grid :meth:`match` would build for ``local`` at ``centre``, for reuse by nearby scans.
+
+        Points of a later scan that fall outside it count as misses for every candidate pose alike.
+        """
         if local.shape[0] == 0 or ref.shape[0] == 0:
+            return PreparedGrid(np.zeros((1, 1), dtype=np.uint8), 0.0, 0.0, True)
+        grid, ox, oy = self._grid(local, np.asarray(centre, dtype=np.float64), self._coarse_angles(), ref)
+        return PreparedGrid(grid, ox, oy, False)
+
+    def _coarse_angles(self) -> NDArray[np.float64]:
+        p = self.pen
+        na = int(round(2.0 * p.coarse_angle_offset / p.coarse_angle_resolution)) + 1
+        return -p.coarse_angle_offset + p.coarse_angle_resolution * np.arange(na)
+
+    def match(self, local: NDArray[np.float64], guess: NDArray[np.float64], ref: NDArray[np.float64] | None,
+              penalize: bool = True, refine: bool = True, prepared: PreparedGrid | None = None) -> Match:
+        """Best pose of the points ``local`` (sensor frame, (N, 2)) near ``guess`` against ``ref`` (map frame),
+        or against a ``prepared`` grid."""
+        guess = np.asarray(guess, dtype=np.float64)
+        no_ref = prepared.empty if prepared is not None else (ref is None or ref.shape[0] == 0)
+        if local.shape[0] == 0 or no_ref:
             cov = np.diag([MAX_VARIANCE, MAX_VARIANCE, 4.0 * self.pen.coarse_angle_resolution ** 2])
             return Match(guess.copy(), cov, 0.0)
         res = self.space.resolution
         p = self.pen
         n_half = self.half_cells // 2  # coarse: every second cell
-        na = int(round(2.0 * p.coarse_angle_offset / p.coarse_angle_resolution)) + 1
-        angles = -p.coarse_angle_offset + p.coarse_angle_resolution * np.arange(na)
-        grid, ox, oy = self._grid(local, guess, angles, ref)
-        resp = correlate(grid, ox, oy, res, local, guess[0], guess[1], guess[2], n_half, 2, angles, penalize,
-                         p.distance_variance, p.angle_variance, p.minimum_distance, p.minimum_angle)
+        angles = self._coarse_angles()
+        if prepared is not None:
+            grid, ox, oy = prepared.grid, prepared.origin_x, prepared.origin_y
+        else:
+            assert ref is not None
+            grid, ox, oy = self._grid(local, guess, angles, ref)
+        if not penalize and 2 * n_half + 1 >= 3 * PRUNE_BLOCK:
+            # wide unpenalised windows (loop closure): branch and bound, exact for everything within
+            # COVARIANCE_WINDOW of the best response
+            wmax = window_max(grid, (PRUNE_BLOCK - 1) * 2 + 1)
+            resp = correlate_pruned(grid, wmax, PRUNE_BLOCK, ox, oy, res, local, guess[0], guess[1], guess[2], n_half,
+                                    2, angles, COVARIANCE_WINDOW)
+        else:
+            resp = correlate(grid, ox, oy, res, local, guess[0], guess[1], guess[2], n_half, 2, angles, penalize,
+                             p.distance_variance, p.angle_variance, p.minimum_distance, p.minimum_angle)
         best, mean = self._best(resp, guess, 2 * res, angles, n_half)
         cov = self._positional_covariance(resp.max(axis=0), best, mean, guess, 2 * res, n_half)
         if refine:
@@ -127,7 +167,7 @@ class CorrelativeMatcher:
         off = (np.arange(2 * n_half + 1) - n_half) * step
         ox, oy = np.meshgrid(off, off)  # [iy, ix]
         dx, dy = mean[0] - centre[0], mean[1] - centre[1]
-        sel = pos_resp >= best - 0.1
+        sel = pos_resp >= best - COVARIANCE_WINDOW
         w = pos_resp[sel]
         norm = float(w.sum())
         if norm > 1e-9:
@@ -150,7 +190,7 @@ class CorrelativeMatcher:
         iy = int(np.clip(round((mean[1] - centre[1]) / res), -1, 1)) + 1
         prof = resp[:, iy, ix]
         best_angle = math.remainder(mean[2] - centre[2], 2.0 * math.pi)
-        sel = prof >= best - 0.1
+        sel = prof >= best - COVARIANCE_WINDOW
         norm = float(prof[sel].sum())
         step = self.pen.fine_angle_resolution
         if norm <= 1e-9:

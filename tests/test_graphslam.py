@@ -12,7 +12,14 @@ from smokenav.algorithms.graph.model import Residual
 from smokenav.algorithms.graphmapper import GraphMapperParams
 from smokenav.algorithms.graphslam import _weighted_mean
 from smokenav.algorithms.karto import KartoMapper, KartoParams
-from smokenav.algorithms.kernels.correlative import valid_points
+from smokenav.algorithms.kernels.correlative import (
+    correlate,
+    correlate_pruned,
+    fill_grid,
+    smear_kernel,
+    valid_points,
+    window_max,
+)
 from smokenav.algorithms.lagoslam import LagoSlamMapper, LagoSlamParams
 from smokenav.algorithms.runner import Stage, run_mapper
 from smokenav.algorithms.scanmatch import CorrelativeMatcher
@@ -134,3 +141,29 @@ def test_loop_closure_edges_are_consistent_with_the_optimised_graph(arena) -> No
     g = m.front.graph.pose_graph()
     assert g.n_edges > g.n_poses - 1  # more than the chain: buffer, near-chain or loop links
     assert chi2(g, g.poses, Residual.LAGO) / g.n_edges < 3.0  # about one per residual dimension or less
+
+
+def test_window_max_is_the_maximum_over_the_window() -> None:
+    rng = np.random.default_rng(4)
+    g = rng.integers(0, 101, (37, 53)).astype(np.uint8)
+    for width in (1, 3, 15):
+        m = window_max(g, width)
+        for y in range(g.shape[0]):
+            for x in range(g.shape[1]):
+                assert m[y, x] == g[y:y + width, x:x + width].max()
+
+
+def test_branch_and_bound_search_is_exact_near_the_best_response() -> None:
+    room = _room() * 3
+    grid = np.zeros((500, 500), np.uint8)
+    fill_grid(grid, -3.0, -3.0, 0.05, room, smear_kernel(0.05, 0.03))
+    local = np.ascontiguousarray(_scan_from(np.array([7.0, 3.0, 0.4]), room, 20))
+    angles = np.linspace(-0.349, 0.349, 21)
+    args = (-3.0, -3.0, 0.05, local, 8.2, 2.1, 0.5, 40, 2, angles)
+    full = correlate(grid, *args, False, 0.09, 0.12, 0.5, 0.9)
+    pruned = correlate_pruned(grid, window_max(grid, 15), 8, *args, 0.1)
+    near = full >= full.max() - 0.1
+    assert full.max() > 0.5 and near.sum() >= 1
+    np.testing.assert_array_equal(pruned[near], full[near])
+    assert (pruned <= full + 1e-15).all()  # what it leaves out is reported as 0, never above the truth
+    assert (pruned > 0).mean() < 0.1  # and it does leave most of the window out

@@ -49,7 +49,8 @@ def warmup() -> None:
     from smokenav.algorithms.beams import _project
 
     _project(np.array([1.0, np.inf, np.nan], dtype=np.float32), np.ones((3, 2)), 0.0, 0.0, 0.1, 10.0, 2.0)
-    from .correlative import correlate, fill_grid, smear_kernel, valid_points, valid_points_many
+    from .correlative import (correlate, correlate_pruned, fill_grid, smear_kernel, valid_points, valid_points_many,
+                              window_max)
 
     kern = smear_kernel(0.01, 0.03)
     cg = np.zeros((40, 40), dtype=np.uint8)
@@ -57,6 +58,7 @@ def warmup() -> None:
     valid_points(ends, 0.0, 0.0)
     valid_points_many(ends, np.array([0, 2]), 0.0, 0.0)
     correlate(cg, 0.0, 0.0, 0.01, ends, 0.1, 0.1, 0.0, 1, 1, np.zeros(1), True, 0.09, 0.12, 0.5, 0.9)
+    correlate_pruned(cg, window_max(cg, 3), 2, 0.0, 0.0, 0.01, ends, 0.1, 0.1, 0.0, 2, 1, np.zeros(1), 0.1)
     from .gmatch import likelihood_and_score, optimize, proposal
     from .sharedgrid import TilePool, occupancy_image, register_scan
 

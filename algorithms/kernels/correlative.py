@@ -158,3 +158,126 @@ def valid_points_many(pts: NDArray[np.float64], starts: NDArray[np.int64], vx: f
         if b > a:
             keep[a:b] = valid_points(pts[a:b], vx, vy)
     return keep
+
+
+@njit(cache=True)
+def window_max(grid: NDArray[np.uint8], width: int) -> NDArray[np.uint8]:
+    """m[y, x] = max of grid[y:y+width, x:x+width] (clipped at the edges); van Herk / Gil-Werman, O(1) a cell."""
+    h, w = grid.shape
+    tmp = np.empty((h, w), dtype=np.uint8)
+    g = np.empty(max(h, w) + width, dtype=np.uint8)
+    r = np.empty(max(h, w) + width, dtype=np.uint8)
+    for y in range(h):  # along rows
+        _line_max(grid[y], w, width, g, r, tmp[y])
+    # along columns, a whole row at a time (contiguous)
+    m = h + width
+    gr = np.zeros((m, w), dtype=np.uint8)
+    rr = np.zeros((m, w), dtype=np.uint8)
+    for y in range(m):
+        if y < h:
+            if y % width == 0:
+                gr[y] = tmp[y]
+            else:
+                for x in range(w):
+                    gr[y, x] = max(gr[y - 1, x], tmp[y, x])
+        elif y % width != 0:
+            gr[y] = gr[y - 1]
+    for y in range(m - 1, -1, -1):
+        last = y % width == width - 1 or y == m - 1
+        if y < h:
+            if last:
+                rr[y] = tmp[y]
+            else:
+                for x in range(w):
+                    rr[y, x] = max(rr[y + 1, x], tmp[y, x])
+        elif not last:
+            rr[y] = rr[y + 1]
+    out = np.empty((h, w), dtype=np.uint8)
+    for y in range(h):
+        for x in range(w):
+            out[y, x] = max(rr[y, x], gr[y + width - 1, x])
+    return out
+
+
+@njit(cache=True)
+def _line_max(src: NDArray[np.uint8], n: int, width: int, g: NDArray[np.uint8], r: NDArray[np.uint8],
+              dst: NDArray[np.uint8]) -> None:
+    m = n + width  # padded with zeros past the end
+    for i in range(m):
+        v = src[i] if i < n else np.uint8(0)
+        g[i] = v if i % width == 0 else max(g[i - 1], v)
+    for i in range(m - 1, -1, -1):
+        v = src[i] if i < n else np.uint8(0)
+        r[i] = v if (i % width == width - 1 or i == m - 1) else max(r[i + 1], v)
+    for x in range(n):
+        dst[x] = max(r[x], g[x + width - 1])
+
+
+@njit(cache=True)
+def correlate_pruned(grid: NDArray[np.uint8], wmax: NDArray[np.uint8], block: int, ox: float, oy: float,
+                     resolution: float, local: NDArray[np.float64], cx: float, cy: float, cth: float, n_half: int,
+                     step: int, angles: NDArray[np.float64], slack: float) -> NDArray[np.float64]:
+    """:func:`correlate` without penalties, by branch and bound over blocks of block × block positions.
+
+    ``wmax`` is :func:`window_max` of ``grid`` over (block − 1)·step + 1 cells, so a block's sum of
+    ``wmax`` under the points bounds every response in it. Blocks are evaluated best bound first until
+    the bound falls below the best response minus ``slack``; positions left out are returned as 0
+    (their true response is below best − slack, so neither the best pose nor a covariance built from
+    responses within ``slack`` of the best changes).
+    """
+    h, w = grid.shape
+    n = 2 * n_half + 1
+    na = angles.shape[0]
+    npts = local.shape[0]
+    out = np.zeros((na, n, n))
+    if npts == 0:
+        return out
+    gx0 = int(math.floor((cx - ox) / resolution))
+    gy0 = int(math.floor((cy - oy) / resolution))
+    fx = (cx - ox) / resolution - gx0
+    fy = (cy - oy) / resolution - gy0
+    nb = (n + block - 1) // block
+    offx = np.empty((na, npts), dtype=np.int64)
+    offy = np.empty((na, npts), dtype=np.int64)
+    bounds = np.empty(na * nb * nb)
+    for a in range(na):
+        th = cth + angles[a]
+        c, s = math.cos(th), math.sin(th)
+        for k in range(npts):
+            px = c * local[k, 0] - s * local[k, 1]
+            py = s * local[k, 0] + c * local[k, 1]
+            offx[a, k] = gx0 - n_half * step + int(math.floor(fx + px / resolution))
+            offy[a, k] = gy0 - n_half * step + int(math.floor(fy + py / resolution))
+        for bi in range(nb):
+            for bj in range(nb):
+                acc = 0
+                for k in range(npts):
+                    yy = offy[a, k] + bi * block * step
+                    xx = offx[a, k] + bj * block * step
+                    if 0 <= yy < h and 0 <= xx < w:
+                        acc += wmax[yy, xx]
+                    elif yy + block * step > 0 and xx + block * step > 0 and yy < h and xx < w:
+                        acc += OCCUPIED  # window starts off the grid but reaches it: no bound known
+                bounds[(a * nb + bi) * nb + bj] = acc / (npts * OCCUPIED)
+    order = np.argsort(-bounds)
+    best = -1.0
+    for o in range(order.shape[0]):
+        idx = order[o]
+        if bounds[idx] < best - slack:
+            break
+        a = idx // (nb * nb)
+        bi = (idx // nb) % nb
+        bj = idx % nb
+        for iy in range(bi * block, min(n, (bi + 1) * block)):
+            for ix in range(bj * block, min(n, (bj + 1) * block)):
+                acc = 0
+                for k in range(npts):
+                    yy = offy[a, k] + iy * step
+                    xx = offx[a, k] + ix * step
+                    if 0 <= yy < h and 0 <= xx < w:
+                        acc += grid[yy, xx]
+                r = acc / (npts * OCCUPIED)
+                out[a, iy, ix] = r
+                if r > best:
+                    best = r
+    return out
