@@ -85,6 +85,14 @@ def fill_grid(grid: NDArray[np.uint8], ox: float, oy: float, resolution: float, 
 
 
 @njit(cache=True)
+def _centre_cell(cx: float, cy: float, ox: float, oy: float, resolution: float) -> tuple[int, int, float, float]:
+    """The grid cell of the search centre and the centre's position inside it (in cells)."""
+    gx0 = int(math.floor((cx - ox) / resolution))
+    gy0 = int(math.floor((cy - oy) / resolution))
+    return gx0, gy0, (cx - ox) / resolution - gx0, (cy - oy) / resolution - gy0
+
+
+@njit(cache=True)
 def correlate(grid: NDArray[np.uint8], ox: float, oy: float, resolution: float, local: NDArray[np.float64],
               cx: float, cy: float, cth: float, n_half: int, step: int, angles: NDArray[np.float64],
               penalize: bool, distance_variance: float, angle_variance: float, min_distance_penalty: float,
@@ -103,10 +111,7 @@ def correlate(grid: NDArray[np.uint8], ox: float, oy: float, resolution: float, 
     out = np.zeros((na, n, n))
     if npts == 0:
         return out
-    gx0 = int(math.floor((cx - ox) / resolution))
-    gy0 = int(math.floor((cy - oy) / resolution))
-    fx = (cx - ox) / resolution - gx0  # sub-cell position of the centre
-    fy = (cy - oy) / resolution - gy0
+    gx0, gy0, fx, fy = _centre_cell(cx, cy, ox, oy, resolution)
     span = (n - 1) * step
     acc = np.zeros((n, n), dtype=np.int32)  # ≤ 100 per point: int32 holds 2e7 points
     flat = grid.ravel()
@@ -232,10 +237,7 @@ def correlate_pruned(grid: NDArray[np.uint8], wmax: NDArray[np.uint8], block: in
     out = np.zeros((na, n, n))
     if npts == 0:
         return out
-    gx0 = int(math.floor((cx - ox) / resolution))
-    gy0 = int(math.floor((cy - oy) / resolution))
-    fx = (cx - ox) / resolution - gx0
-    fy = (cy - oy) / resolution - gy0
+    gx0, gy0, fx, fy = _centre_cell(cx, cy, ox, oy, resolution)
     nb = (n + block - 1) // block
     offx = np.empty((na, npts), dtype=np.int64)
     offy = np.empty((na, npts), dtype=np.int64)
