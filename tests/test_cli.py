@@ -9,12 +9,27 @@ from synth import write_synth_bag
 
 from smokenav.cli.main import main
 
-SUBCOMMANDS = [[], ["datasets"], ["datasets", "list"], ["log"], ["log", "info"], ["log", "import"], ["simulate"],
-               ["score"], ["score-trajectory"]]
+def _subcommands(parser=None, prefix=()) -> list[list[str]]:
+    """Every command path of the CLI, walked from the parser, so a new command cannot miss --help."""
+    import argparse
+
+    from smokenav.cli.main import build_parser
+
+    parser = parser or build_parser()
+    out = [list(prefix)]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                out += _subcommands(sub, (*prefix, name))
+    return out
+
+
+SUBCOMMANDS = _subcommands()
 
 
 @pytest.mark.parametrize("cmd", SUBCOMMANDS, ids=lambda c: " ".join(c) or "top")
 def test_help_on_every_command(cmd, capsys) -> None:
+    assert len(SUBCOMMANDS) > 15 and ["graph", "optimize"] in SUBCOMMANDS
     assert main([*cmd, "--help"]) == 0
     assert "usage: smokenav" in capsys.readouterr().out
 
