@@ -127,31 +127,34 @@ class GraphMapper:
         raise NotImplementedError
 
     def process(self, frame: Frame) -> Pose2D:
-        delta, from_odom = self.odom.step(frame.odometry)
-        if frame.odometry is None:
+        delta, _ = self.odom.step(frame.odometry)
+        blind = frame.odometry is None
+        if blind:
             self.without_odometry += 1
         self.since = self.since.compose(delta)
         self.estimate = self.estimate.compose(delta)
         last = len(self.scans) - 1
-        moved = (math.hypot(self.since.x, self.since.y) >= self.p.minimum_travel_distance
-                 or abs(self.since.theta) >= self.p.minimum_travel_heading
-                 or frame.odometry is None)  # without odometry every scan is matched
-        if last >= 0 and not moved and self.p.fill_in == "odometry":
+        still = not blind and not self._moved(self.since)
+        if last >= 0 and still and self.p.fill_in == "odometry":
             return self._offset(frame.stamp_ns, last)
         b = self.beams.project(frame.scan)
         if b.hits.shape[0] < self.p.min_points:
             return self._offset(frame.stamp_ns, last)
-        if last >= 0 and not moved:  # fill_in == "match"
-            node = Pose2D.from_array(self.front.graph.poses[last])
-            est = Pose2D.from_array(self.front.localize(node.compose(self.since).as_array(), b.hits))
-            self.poses.offset(frame.stamp_ns, last, node.between(est))
-            self.estimate = est
-            self._record(frame.stamp_ns)
-            return est
         if last < 0:
             guess = np.zeros(3)
         else:
-            guess = Pose2D.from_array(self.front.graph.poses[last]).compose(self.since).as_array()
+            node = Pose2D.from_array(self.front.graph.poses[last])
+            guess = (self.estimate if blind else node.compose(self.since)).as_array()
+            if blind or still:
+                # between nodes (or without odometry, to learn whether it moved): match against the buffer
+                est = Pose2D.from_array(self.front.localize(guess, b.hits))
+                rel = node.between(est)
+                if not (blind and self._moved(rel)):
+                    self.poses.offset(frame.stamp_ns, last, rel)
+                    self.estimate = est
+                    self._record(frame.stamp_ns)
+                    return est
+                guess = est.as_array()
         pose = self.front.add_scan(guess, b.hits)
         self.scans.append(b)
         self.poses.key(frame.stamp_ns, len(self.scans) - 1)
@@ -159,6 +162,10 @@ class GraphMapper:
         self.estimate = Pose2D.from_array(pose)
         self._record(frame.stamp_ns)
         return self.estimate
+
+    def _moved(self, d: Pose2D) -> bool:
+        return (math.hypot(d.x, d.y) >= self.p.minimum_travel_distance
+                or abs(d.theta) >= self.p.minimum_travel_heading)
 
     def _offset(self, stamp_ns: int, last: int) -> Pose2D:
         self.poses.offset(stamp_ns, last, self.since)

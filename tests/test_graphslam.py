@@ -167,3 +167,17 @@ def test_branch_and_bound_search_is_exact_near_the_best_response() -> None:
     np.testing.assert_array_equal(pruned[near], full[near])
     assert (pruned <= full + 1e-15).all()  # what it leaves out is reported as 0, never above the truth
     assert (pruned > 0).mean() < 0.1  # and it does leave most of the window out
+
+
+def test_without_odometry_scans_are_matched_and_nodes_follow_the_matched_motion(arena) -> None:
+    import dataclasses
+
+    sim, log = arena
+    blind = dataclasses.replace(log, odometry=None)
+    r = run_mapper(blind, Stage("karto", KartoMapper, KartoParams()), 0)
+    assert r.output.info["scans_without_odometry"] == len(log)
+    # nodes only where the matched motion passed the travel thresholds, as with odometry
+    with_odom = run_mapper(log, Stage("karto", KartoMapper, KartoParams()), 0).output.info["nodes"]
+    assert 0.7 * with_odom <= r.output.info["nodes"] <= 1.3 * with_odom
+    e = ate(r.output.trajectory, sim.truth)
+    assert e.matched == len(log) and e.translation_m.rmse <= 0.05
