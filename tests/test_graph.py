@@ -198,3 +198,24 @@ def test_lago_then_refinement_reaches_the_reference_optimum(name: str, residual:
     g = read_graph(_posegraphs() / name)
     res = optimize(g, "lago", residual=Residual(residual))
     assert res.chi2 == pytest.approx(best, rel=1e-3)
+
+
+def test_cli_options_change_what_is_optimised(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    g, truth = synthetic(60, 40, noise=0.02, seed=5, anisotropic=True)
+    src = write_graph(g, tmp_path / "in.g2o")
+
+    def run(*args: str) -> dict:
+        assert main(["graph", "optimize", str(src), "--json", *args]) == 0
+        return json.loads(capsys.readouterr().out)
+
+    spa_odo = run()
+    spa_lago = run("--init", "lago")
+    raw = run("--backend", "lago", "--no-refine")
+    lago_res = run("--residual", "lago")
+    nothing = run("--init", "file", "--max-iterations", "0")
+    assert spa_odo["init"] == "odometry" and spa_lago["init"] == "lago" and raw["iterations"] == 0
+    assert spa_odo["chi2"] == pytest.approx(spa_lago["chi2"], rel=1e-6)  # one optimum, two starts
+    assert raw["chi2"] >= spa_odo["chi2"] - 1e-9  # the linear estimate is not better than the optimum
+    assert lago_res["residual"] == "lago" and abs(lago_res["chi2"] - spa_odo["chi2"]) > 1e-6  # anisotropic
+    assert nothing["chi2"] == pytest.approx(chi2(g, g.poses, Residual.G2O))
+    assert main(["graph", "optimize", str(src), "--max-iterations", "-1"]) == 2
