@@ -201,7 +201,7 @@ def test_lago_then_refinement_reaches_the_reference_optimum(name: str, residual:
 
 
 def test_cli_options_change_what_is_optimised(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    g, truth = synthetic(60, 40, noise=0.02, seed=5, anisotropic=True)
+    g, _ = synthetic(60, 40, noise=0.02, seed=5, anisotropic=True)
     src = write_graph(g, tmp_path / "in.g2o")
 
     def run(*args: str) -> dict:
