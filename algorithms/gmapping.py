@@ -5,11 +5,14 @@ Each particle carries a pose, a weight, a path and a map (:mod:`~smokenav.algori
 copy-on-write tiles shared between particles). Every scan moves every particle by gmapping's odometry
 motion model (srr, srt, str, stt). After the robot has travelled ``linearUpdate`` or turned
 ``angularUpdate`` (or ``temporalUpdate`` seconds passed) the filter updates: each particle is scan
-matched against its own map (:func:`~smokenav.algorithms.kernels.gmatch.optimize`), its new pose is
-drawn from the improved proposal (a Gaussian fitted to likelihood × motion prior sampled around the
-match; ``proposal=optimum`` takes the match itself, as openslam_gmapping's code does), its weight
-grows by the proposal's normaliser, the particles are resampled when N_eff < resampleThreshold·N, and
-the scan is written into every particle's map. Parameter names and defaults are ROS slam_gmapping's.
+matched against its own map (:func:`~smokenav.algorithms.kernels.gmatch.optimize`). By default
+(``proposal=optimum``, what openslam_gmapping's code and so ROS slam_gmapping do) the particle takes
+the match and its weight grows by the match's likelihood; ``proposal=gaussian`` is the paper's improved
+proposal: the pose is drawn from a Gaussian fitted to likelihood × motion prior sampled around the
+match (llsamplerange/step, lasamplerange/step) and the weight grows by its normaliser. The particles
+are resampled when N_eff < resampleThreshold·N, and the scan is written into every particle's map.
+Parameter names and defaults are ROS slam_gmapping's. The optimum path measured better on all three
+shared logs (ACES 0.052 vs 0.062 m over seeds 0-4; see the README).
 """
 
 from __future__ import annotations
@@ -70,8 +73,9 @@ class GmappingParams:
                                 "(the paper's test; off by default because openslam_gmapping's offset arithmetic makes "
                                 "it a no-op, and matching that measured better)")
     proposal: Literal["gaussian", "optimum"] = param(
-        "gaussian", "gaussian: draw from the Gaussian fitted around the match (the paper); optimum: take the "
-        "match and weight by its likelihood (openslam_gmapping's code)")
+        "optimum", "optimum: take the match and weight by its likelihood (what openslam_gmapping's code, and so "
+        "ROS slam_gmapping, does); gaussian: draw from the Gaussian fitted to likelihood x motion prior around the "
+        "match and weight by its normaliser (the paper)")
 
 
 # The SmokeNav study's sonar-only parameter set.

@@ -127,11 +127,13 @@ def test_the_studys_sonar_preset() -> None:
         (16.0, 0.5, 0.8, 3.0, 0.01, 30)
 
 
-def test_gmapping_maps_the_ideal_arena_within_bounds() -> None:
-    """kNN <= 4 ground-truth cells (as hector and coreslam), reverse <= one 0.05 m map cell (5), ATE <= 0.05 m."""
+@pytest.mark.parametrize("proposal", ["optimum", "gaussian"])
+def test_gmapping_maps_the_ideal_arena_within_bounds(proposal) -> None:
+    """kNN <= 4 ground-truth cells (as hector and coreslam), reverse <= one 0.05 m map cell (5), ATE <= 0.05 m,
+    with openslam's proposal (the default) and with the paper's Gaussian one."""
     sim = simulate_trial("mrl-arena", "1", seed=0)
     log = to_log(sim)
-    res = run_mapper(log, Stage("gmapping", GmappingMapper, GmappingParams()), seed=0)
+    res = run_mapper(log, Stage("gmapping", GmappingMapper, GmappingParams(proposal=proposal)), seed=0)
     s = score_map(res.output.grid, sim.world.ground_truth_map())
     assert s.converged and s.knn_error_cells <= 4.0 and s.reverse_error_cells <= 5.0, s.as_dict()
     assert ate(res.output.trajectory, sim.truth).translation_m.rmse <= 0.05
