@@ -10,7 +10,7 @@ the optimiser, as in the SmokeNav study.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +25,7 @@ from .params import param
 @dataclass(frozen=True, slots=True)
 class LagoSlamParams(GraphMapperParams):
     refine: bool = param(False, "follow each LAGO estimate with Gauss-Newton refinement")
-    lago_tree: str = param("mst", "spanning tree for LAGO's 2k*pi regularisation: mst or odometry")
+    lago_tree: Literal["mst", "odometry"] = param("mst", "spanning tree for LAGO's 2k*pi regularisation")
 
 
 class LagoBackend:
