@@ -38,19 +38,26 @@ class ScanPoses:
         self._stamps: list[int] = []
         self._keys: list[int] = []
         self._offsets: list[tuple[float, float, float]] = []
+        self._is_key: list[bool] = []
 
     def __len__(self) -> int:
         return len(self._stamps)
+
+    def key_mask(self) -> NDArray[np.bool_]:
+        """Which scans were recorded as keys (the rest are offsets from a key)."""
+        return np.asarray(self._is_key, dtype=bool)
 
     def key(self, stamp_ns: int, key_index: int) -> None:
         self._stamps.append(int(stamp_ns))
         self._keys.append(key_index)
         self._offsets.append((0.0, 0.0, 0.0))
+        self._is_key.append(True)
 
     def offset(self, stamp_ns: int, key_index: int, offset: Pose2D) -> None:
         self._stamps.append(int(stamp_ns))
         self._keys.append(key_index)
         self._offsets.append((offset.x, offset.y, offset.theta))
+        self._is_key.append(False)
 
     def trajectory(self, key_poses: NDArray[np.float64], before_first: Pose2D = Pose2D(),
                    frame_id: str = "map") -> Trajectory2D:

@@ -181,3 +181,28 @@ def test_without_odometry_scans_are_matched_and_nodes_follow_the_matched_motion(
     assert 0.7 * with_odom <= r.output.info["nodes"] <= 1.3 * with_odom
     e = ate(r.output.trajectory, sim.truth)
     assert e.matched == len(log) and e.translation_m.rmse <= 0.05
+
+
+def test_scans_between_nodes_follow_odometry_or_the_match(arena) -> None:
+    """open-karto's scheme: a scan between nodes is its node composed with the odometry since; with
+    fill_in=match it is the buffer match, which on this ideal log agrees with that to a cell."""
+    from smokenav.core.geometry import se2_between, se2_compose
+
+    _, log = arena
+    odom, _, _ = log.odometry_at_scans()
+    for fill, tol in (("odometry", 1e-9), ("match", 0.011)):
+        m = KartoMapper(KartoParams(range_threshold=12.0, fill_in=fill), sensor_setup(log), 0)
+        for f in log:
+            m.process(f)
+        t = m.finish().trajectory
+        is_node = m.poses.key_mask()
+        assert len(t) == len(log) == is_node.size and 50 < is_node.sum() < len(log) // 2
+        last, checked = -1, 0
+        for k in range(len(t)):
+            if is_node[k]:
+                last = k
+            elif last >= 0:
+                expect = se2_compose(t.poses[last], se2_between(odom[last], odom[k]))
+                assert np.abs(t.poses[k, :2] - expect[:2]).max() <= tol
+                checked += 1
+        assert checked > len(t) // 2
