@@ -200,10 +200,14 @@ class GraphFrontEnd:
         if ((ref[c] - ref[k]) ** 2).sum() < self.s.link_scan_maximum_distance ** 2 + 1e-9:
             self._link(c, k, mean, cov)
 
-    def _near_linked(self, k: int, distance: float) -> set[int]:
-        """Nodes reachable from ``k`` along edges without leaving ``distance`` of it (open_karto's BFS)."""
+    def _dist2(self, k: int) -> NDArray[np.float64]:
+        """Squared distance of every node's reference position to node ``k``'s."""
         ref = self.graph.reference(self.s.use_scan_barycenter)
-        inside = ((ref - ref[k]) ** 2).sum(axis=1) <= distance * distance - 1e-9
+        return ((ref - ref[k]) ** 2).sum(axis=1)
+
+    def _near_linked(self, k: int, d2: NDArray[np.float64], distance: float) -> set[int]:
+        """Nodes reachable from ``k`` along edges without leaving ``distance`` of it (open_karto's BFS)."""
+        inside = d2 <= distance * distance - 1e-9
         adj = self.graph.adj
         seen = {k}
         out: set[int] = set()
@@ -220,13 +224,12 @@ class GraphFrontEnd:
         return out
 
     def _near_chains(self, k: int) -> list[list[int]]:
-        ref = self.graph.reference(self.s.use_scan_barycenter)
-        d2 = ((ref - ref[k]) ** 2).sum(axis=1)
+        d2 = self._dist2(k)
         inside = d2 < self.s.link_scan_maximum_distance ** 2 + 1e-9
         processed: set[int] = set()
         chains = []
         n = len(self.graph)
-        for v in sorted(self._near_linked(k, self.s.link_scan_maximum_distance)):
+        for v in sorted(self._near_linked(k, d2, self.s.link_scan_maximum_distance)):
             if v == k or v in processed:
                 continue
             processed.add(v)
@@ -296,10 +299,15 @@ class GraphFrontEnd:
                 > self.s.scan_buffer_maximum_scan_distance ** 2 - 1e-9):
             self.running.pop(0)
 
-    def _loop_candidates(self, k: int, start: int) -> tuple[list[int], int]:
-        ref = self.graph.reference(self.s.use_scan_barycenter)
-        near = self._near_linked(k, self.s.loop_search_maximum_distance)
-        inside = ((ref - ref[k]) ** 2).sum(axis=1) < self.s.loop_search_maximum_distance ** 2
+    def _loop_region(self, k: int) -> tuple[set[int], NDArray[np.bool_]]:
+        """The nodes near ``k`` along the graph and the mask of nodes near it in space (loop search radius)."""
+        d2 = self._dist2(k)
+        r = self.s.loop_search_maximum_distance
+        return self._near_linked(k, d2, r), d2 < r * r
+
+    def _loop_candidates(self, k: int, start: int, region: tuple[set[int], NDArray[np.bool_]]
+                         ) -> tuple[list[int], int]:
+        near, inside = region
         n = len(self.graph)
         chain: list[int] = []
         i = start
@@ -326,7 +334,8 @@ class GraphFrontEnd:
     def _try_close_loop(self, k: int) -> bool:
         g = self.graph
         closed = False
-        chain, start = self._loop_candidates(k, 0)
+        region = self._loop_region(k)  # changes only when a loop closes
+        chain, start = self._loop_candidates(k, 0, region)
         while chain:
             self.loop_attempts += 1
             local = g.local[k]
@@ -341,7 +350,8 @@ class GraphFrontEnd:
                     self.correct_poses()
                     self.loops_closed += 1
                     closed = True
-            chain, start = self._loop_candidates(k, start)
+                    region = self._loop_region(k)
+            chain, start = self._loop_candidates(k, start, region)
         return closed
 
     def correct_poses(self) -> None:

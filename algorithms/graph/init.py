@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
 from numpy.typing import NDArray
 
 from smokenav.core.errors import SmokenavError
-from smokenav.core.geometry import se2_compose, se2_inverse
+from smokenav.core.geometry import se2_inverse, wrap_angle
 
 from .model import PoseGraph
 
@@ -37,18 +38,18 @@ def spanning_tree(graph: PoseGraph, weights: NDArray[np.float64] | None = None
         from scipy.sparse.csgraph import minimum_spanning_tree
 
         w = np.asarray(weights, dtype=np.float64)
-        eid = np.arange(graph.n_edges)
-        # keep the best edge per vertex pair, then the MST of those
-        best: dict[tuple[int, int], int] = {}
-        for e, a, b in zip(eid.tolist(), graph.i.tolist(), graph.j.tolist()):
-            k = (min(a, b), max(a, b))
-            if a != b and (k not in best or w[e] < w[best[k]]):
-                best[k] = e
-        es = np.fromiter(best.values(), dtype=np.int64)
-        lo, hi = np.minimum(graph.i[es], graph.j[es]), np.maximum(graph.i[es], graph.j[es])
+        # keep the best edge per vertex pair (the first of equals), then the MST of those
+        lo_all, hi_all = np.minimum(graph.i, graph.j), np.maximum(graph.i, graph.j)
+        real = np.flatnonzero(lo_all != hi_all)
+        key = lo_all[real] * n + hi_all[real]
+        order_ = np.lexsort((real, w[real], key))
+        first = np.ones(order_.size, dtype=bool)
+        first[1:] = key[order_[1:]] != key[order_[:-1]]
+        es = real[order_[first]]  # sorted by pair key
+        lo, hi = lo_all[es], hi_all[es]
         mst = minimum_spanning_tree(coo_matrix((w[es] + 1e-300, (lo, hi)), shape=(n, n))).tocoo()
-        lookup = {(int(a), int(b)): e for a, b, e in zip(lo.tolist(), hi.tolist(), es.tolist())}
-        tree_edges = [lookup[(int(a), int(b))] for a, b in zip(mst.row, mst.col)]
+        mkey = np.minimum(mst.row, mst.col).astype(np.int64) * n + np.maximum(mst.row, mst.col)
+        tree_edges = es[np.searchsorted(lo * n + hi, mkey)].tolist()
     adj: list[list[int]] = [[] for _ in range(n)]
     for e in tree_edges:
         adj[int(graph.i[e])].append(e)
@@ -93,10 +94,13 @@ def odometry_init(graph: PoseGraph) -> NDArray[np.float64]:
     x = np.zeros((graph.n_poses, 3))
     x[graph.fixed] = graph.poses[graph.fixed]
     zinv = se2_inverse(graph.z)
-    for v in order[1:].tolist():
+    gi, gj, z = graph.i.tolist(), graph.j.tolist(), graph.z.tolist()
+    zi = zinv.tolist()
+    xs = x.tolist()
+    for v in order[1:].tolist():  # scalar composition: this loop is sequential by nature
         e = int(parent[v])
-        if fwd[v]:
-            x[v] = se2_compose(x[int(graph.i[e])], graph.z[e])
-        else:
-            x[v] = se2_compose(x[int(graph.j[e])], zinv[e])
-    return x
+        bx, by, bth = xs[gi[e]] if fwd[v] else xs[gj[e]]
+        dx, dy, dth = z[e] if fwd[v] else zi[e]
+        c, s = math.cos(bth), math.sin(bth)
+        xs[v] = [bx + c * dx - s * dy, by + s * dx + c * dy, wrap_angle(bth + dth)]
+    return np.asarray(xs, dtype=np.float64).reshape(-1, 3)

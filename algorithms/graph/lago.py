@@ -54,11 +54,39 @@ def _rot_variance(info: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.where(np.isfinite(v) & (v > 0), v, np.inf)
 
 
-def _solve_laplacian(n_var: int, rows: NDArray[np.int64], cols: NDArray[np.int64], vals: NDArray[np.float64],
-                     rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-    h = sparse.coo_matrix((vals, (rows, cols)), shape=(n_var, n_var)).tocsc()
+def _solve_differences(graph: PoseGraph, weight: NDArray[np.float64], target: NDArray[np.float64],
+                       fixed_value: NDArray[np.float64]) -> NDArray[np.float64]:
+    """argmin Σ_e (x_j − x_i − t_e)ᵀ W_e (x_j − x_i − t_e) over d-vectors x, with x[fixed] = ``fixed_value``.
+
+    ``weight`` is (E, d, d), ``target`` (E, d); returns (N, d). Both LAGO steps are this linear problem:
+    d = 1 for the orientations, d = 2 for the positions.
+    """
+    n, d = graph.n_poses, target.shape[1]
+    col = graph.free_index()
+    ci, cj = col[graph.i], col[graph.j]
+    rd = np.arange(d)
+    rows, cols, vals = [], [], []
+    for a, sa in ((ci, -1.0), (cj, 1.0)):
+        for b, sb in ((ci, -1.0), (cj, 1.0)):
+            ok = (a >= 0) & (b >= 0)
+            rows.append((d * a[ok, None, None] + rd[None, :, None] + 0 * rd[None, None, :]).ravel())
+            cols.append((d * b[ok, None, None] + rd[None, None, :] + 0 * rd[None, :, None]).ravel())
+            vals.append((sa * sb * weight[ok]).ravel())
+    # right-hand side: Aᵀ W (t − the fixed vertex's contribution)
+    known = target + np.where((ci < 0)[:, None], fixed_value, 0.0) - np.where((cj < 0)[:, None], fixed_value, 0.0)
+    wk = np.einsum("eab,eb->ea", weight, known)
+    rhs = np.zeros(d * (n - 1))
+    for a, sa in ((ci, -1.0), (cj, 1.0)):
+        ok = a >= 0
+        idx = (d * a[ok, None] + rd[None, :]).ravel()
+        rhs += np.bincount(idx, weights=(sa * wk[ok]).ravel(), minlength=d * (n - 1))
+    h = sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(d * (n - 1), d * (n - 1))).tocsc()
     h.sum_duplicates()
-    return SymmetricFactor().solve(h, rhs)
+    x = np.empty((n, d))
+    x[col >= 0] = SymmetricFactor().solve(h, rhs).reshape(-1, d)
+    x[graph.fixed] = fixed_value
+    return x
 
 
 def lago_orientations(graph: PoseGraph, tree: str = "mst") -> NDArray[np.float64]:
@@ -75,35 +103,12 @@ def lago_orientations(graph: PoseGraph, tree: str = "mst") -> NDArray[np.float64
     k = np.round((tree_th[graph.j] - tree_th[graph.i] - zt) / (2.0 * np.pi))
     delta = zt + 2.0 * np.pi * k
     w = np.where(np.isfinite(var), 1.0 / np.where(np.isfinite(var), var, 1.0), 0.0)
-    col = np.arange(n)
-    col[graph.fixed:] -= 1
-    col[graph.fixed] = -1
-    ci, cj = col[graph.i], col[graph.j]
-    th0 = graph.poses[graph.fixed, 2]
-    rows, cols, vals = [], [], []
-    rhs = np.zeros(n - 1)
-    # residual θ_j − θ_i − δ: d/dθ_i = −1, d/dθ_j = +1
-    for a, sa in ((ci, -1.0), (cj, 1.0)):
-        for b, sb in ((ci, -1.0), (cj, 1.0)):
-            ok = (a >= 0) & (b >= 0)
-            rows.append(a[ok])
-            cols.append(b[ok])
-            vals.append(sa * sb * w[ok])
-    # right-hand side: Aᵀ W (δ − contribution of the fixed vertex)
-    known = delta + np.where(ci < 0, th0, 0.0) - np.where(cj < 0, th0, 0.0)
-    for a, sa in ((ci, -1.0), (cj, 1.0)):
-        ok = a >= 0
-        rhs += np.bincount(a[ok], weights=sa * w[ok] * known[ok], minlength=n - 1)
-    sol = _solve_laplacian(n - 1, np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), rhs)
-    th = np.empty(n)
-    th[col >= 0] = sol
-    th[graph.fixed] = th0
-    return th
+    th = _solve_differences(graph, w[:, None, None], delta[:, None], graph.poses[graph.fixed, 2:3])
+    return th[:, 0]
 
 
 def lago_positions(graph: PoseGraph, theta: NDArray[np.float64], kind: Residual) -> NDArray[np.float64]:
     """Step 2: positions given the orientations ``theta`` (unwrapped is fine)."""
-    n = graph.n_poses
     info = graph.info
     ott = info[:, :2, :2]
     # the translation's target given the rotation residual: z_t − Ω_tt⁻¹ Ω_tθ r_θ
@@ -115,38 +120,11 @@ def lago_positions(graph: PoseGraph, theta: NDArray[np.float64], kind: Residual)
         rz = np.stack([np.stack([cz, -sz], -1), np.stack([sz, cz], -1)], -2)  # R(z_θ)
         shift = np.einsum("eab,eb->ea", rz, shift)
         ott = np.einsum("eab,ebc,edc->ead", rz, ott, rz)
-    target = zt - shift
     c, s = np.cos(theta[graph.i]), np.sin(theta[graph.i])
     ri = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # R(θ_i)
     wmat = np.einsum("eab,ebc,edc->ead", ri, ott, ri)  # R_i Ω R_iᵀ
-    cvec = np.einsum("eab,eb->ea", ri, target)  # p_j − p_i ≈ R_i z_t
-    col = np.arange(n)
-    col[graph.fixed:] -= 1
-    col[graph.fixed] = -1
-    ci, cj = col[graph.i], col[graph.j]
-    p0 = graph.poses[graph.fixed, :2]
-    rows, cols, vals = [], [], []
-    r2 = np.arange(2)
-    for a, sa in ((ci, -1.0), (cj, 1.0)):
-        for b, sb in ((ci, -1.0), (cj, 1.0)):
-            ok = (a >= 0) & (b >= 0)
-            rr = 2 * a[ok, None, None] + r2[None, :, None] + 0 * r2[None, None, :]
-            cc = 2 * b[ok, None, None] + r2[None, None, :] + 0 * r2[None, :, None]
-            rows.append(rr.ravel())
-            cols.append(cc.ravel())
-            vals.append((sa * sb * wmat[ok]).ravel())
-    known = cvec + np.where((ci < 0)[:, None], p0, 0.0) - np.where((cj < 0)[:, None], p0, 0.0)
-    wk = np.einsum("eab,eb->ea", wmat, known)
-    rhs = np.zeros(2 * (n - 1))
-    for a, sa in ((ci, -1.0), (cj, 1.0)):
-        ok = a >= 0
-        idx = (2 * a[ok, None] + r2[None, :]).ravel()
-        rhs += np.bincount(idx, weights=(sa * wk[ok]).ravel(), minlength=2 * (n - 1))
-    sol = _solve_laplacian(2 * (n - 1), np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), rhs)
-    p = np.empty((n, 2))
-    p[col >= 0] = sol.reshape(-1, 2)
-    p[graph.fixed] = p0
-    return p
+    cvec = np.einsum("eab,eb->ea", ri, zt - shift)  # p_j − p_i ≈ R_i z_t
+    return _solve_differences(graph, wmat, cvec, graph.poses[graph.fixed, :2])
 
 
 @dataclass(frozen=True, slots=True)

@@ -71,9 +71,7 @@ class NormalEquations:
     def __init__(self, graph: PoseGraph) -> None:
         self.graph = graph
         n = graph.n_poses
-        col = np.arange(n, dtype=np.int64)
-        col[graph.fixed:] -= 1
-        col[graph.fixed] = -1  # the fixed vertex has no unknowns
+        col = graph.free_index()  # the fixed vertex has no unknowns
         self.var = col  # vertex row -> variable block (or -1)
         self.size = 3 * (n - 1)
         vi, vj = col[graph.i], col[graph.j]

@@ -70,6 +70,13 @@ class PoseGraph:
     def n_edges(self) -> int:
         return int(self.z.shape[0])
 
+    def free_index(self) -> NDArray[np.int64]:
+        """Vertex row -> index among the free (non-fixed) vertices; −1 for the fixed one."""
+        col = np.arange(self.n_poses, dtype=np.int64)
+        col[self.fixed:] -= 1
+        col[self.fixed] = -1
+        return col
+
     def with_poses(self, poses: NDArray[np.float64]) -> PoseGraph:
         """The same graph with another estimate."""
         return PoseGraph(self.ids, np.asarray(poses, dtype=np.float64).reshape(-1, 3), self.i, self.j, self.z,
