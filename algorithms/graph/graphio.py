@@ -22,10 +22,12 @@ _TORO_UT = ((0, 0), (0, 1), (1, 1), (2, 2), (0, 2), (1, 2))
 _IGNORED = {"FIX", "EQUIV", "PARAMS_SE2OFFSET", "#"}
 
 
-def _info(values: list[float], order: tuple[tuple[int, int], ...]) -> np.ndarray:
-    m = np.zeros((3, 3))
-    for v, (a, b) in zip(values, order):
-        m[a, b] = m[b, a] = v
+def _infos(values: list[list[float]], order: tuple[tuple[int, int], ...]) -> np.ndarray:
+    """(E, 3, 3) symmetric information matrices from the files' six upper-triangle entries per edge."""
+    v = np.asarray(values, dtype=np.float64).reshape(-1, 6)
+    m = np.zeros((v.shape[0], 3, 3))
+    for k, (a, b) in enumerate(order):
+        m[:, a, b] = m[:, b, a] = v[:, k]
     return m
 
 
@@ -39,7 +41,7 @@ def read_graph(path: str | Path) -> PoseGraph:
     ids: list[int] = []
     poses: list[tuple[float, float, float]] = []
     edges: list[tuple[int, int, float, float, float]] = []
-    infos: list[np.ndarray] = []
+    infos: list[list[float]] = []
     fixed_id: int | None = None
     tags: set[str] = set()
     for lineno, line in enumerate(text.splitlines(), 1):
@@ -52,24 +54,26 @@ def read_graph(path: str | Path) -> PoseGraph:
                 if len(parts) < 5:
                     raise ValueError("expected: id x y theta")
                 ids.append(int(parts[1]))
-                poses.append((float(parts[2]), float(parts[3]), float(parts[4])))
+                vals = [float(parts[2]), float(parts[3]), float(parts[4])]
+                poses.append((vals[0], vals[1], vals[2]))
                 tags.add(tag)
             elif tag in ("EDGE_SE2", "EDGE2"):
                 if len(parts) < 12:
                     raise ValueError("expected: i j dx dy dtheta and 6 information entries")
                 vals = [float(v) for v in parts[3:12]]
                 edges.append((int(parts[1]), int(parts[2]), vals[0], vals[1], vals[2]))
-                infos.append(_info(vals[3:], _G2O_UT if tag == "EDGE_SE2" else _TORO_UT))
+                infos.append(vals[3:])
                 tags.add(tag)
             elif tag == "FIX":
                 fixed_id = int(parts[1])
+                continue
             elif tag in _IGNORED:
                 continue
             else:
                 raise ValueError(f"unknown tag {tag!r} (expected VERTEX_SE2/EDGE_SE2 or VERTEX2/EDGE2)")
         except (ValueError, IndexError) as exc:
             raise LogError(f"line {lineno}: {exc}", file=path, field=tag) from None
-        if tag.startswith(("VERTEX", "EDGE")) and not all(math.isfinite(float(v)) for v in parts[2:]):
+        if not all(map(math.isfinite, vals)):
             raise LogError(f"line {lineno}: non-finite value", file=path, field=tag)
     if not ids:
         raise LogError("no VERTEX_SE2 or VERTEX2 line", file=path)
@@ -90,11 +94,11 @@ def read_graph(path: str | Path) -> PoseGraph:
         raise LogError(f"edge {edges[k][0]} -> {edges[k][1]} names a vertex that is not defined", file=path,
                        field="EDGE")
     z = np.asarray([ed[2:] for ed in edges], dtype=np.float64).reshape(-1, 3)
-    info = np.asarray(infos, dtype=np.float64).reshape(-1, 3, 3)
+    toro = "VERTEX2" in tags or "EDGE2" in tags
+    info = _infos(infos, _TORO_UT if toro else _G2O_UT)
     fixed = 0 if fixed_id is None else int(np.searchsorted(id_arr, fixed_id))
     if fixed_id is not None and (fixed >= id_arr.size or id_arr[fixed] != fixed_id):
         raise LogError(f"FIX names vertex {fixed_id}, which is not defined", file=path, field="FIX")
-    toro = "VERTEX2" in tags or "EDGE2" in tags
     return PoseGraph(id_arr, pose_arr, rows[:, 0].copy(), rows[:, 1].copy(), z, info, fixed,
                      "toro" if toro else "g2o", Residual.LAGO if toro else Residual.G2O)
 
