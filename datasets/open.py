@@ -22,7 +22,7 @@ def open_log(
     sonar_ring: SonarRing | None = None,
 ) -> Log:
     """Open a bag, a CARMEN/tinySLAM file (converted once to a cached bag), a named dataset,
-    or a simulated trial ``sim:WORLD[:TRIAL[:SEED]]`` (simulated once into the cache).
+    or a simulated trial ``sim:WORLD[:TRIAL[:SEED]][@LASER][+EFFECT...]`` (simulated once into the cache).
 
     ``sonar_ring`` describes the sonar ring where the log's own (``sonar_N`` frames on /tf_static,
     else the P3-DX front ring) is not right."""
@@ -40,40 +40,49 @@ def open_log(
 
 
 def simulated_log(spec: str, cache: Path) -> Path:
-    """The cached bag of ``sim:WORLD[:TRIAL[:SEED]][+EFFECT...]``, simulated if missing: the trial's own
-    effects (smoke) plus each ``+EFFECT`` (``name`` or ``name:key=value,...``, as ``simulate --effect``).
+    """The cached bag of ``sim:WORLD[:TRIAL[:SEED]][@LASER][+EFFECT...]``, simulated if missing: the trial's own
+    effects (smoke) plus each ``+EFFECT`` (``name`` or ``name:key=value,...``, as ``simulate --effect``), with the
+    laser ``LASER`` of :data:`~smokenav.datasets.sim.sensors.LASER_MODELS` (default ``urg-240``). ``WORLD`` is one
+    of the study's worlds or a generated ``gen-KIND-SEED``.
 
-    The cache key includes the effects and a hash of the simulator's source, so a changed simulator never
-    serves a stale log. The ground-truth map and trajectory are written beside the bag
+    The cache key includes the laser, the effects and a hash of the simulator's source, so a changed simulator
+    never serves a stale log. The ground-truth map and trajectory are written beside the bag
     (``*_map.yaml``, ``*_truth.tum``).
     """
     import hashlib
+    from dataclasses import replace
 
     from smokenav.core.errors import UsageError
 
     from .sim import simulate as sim_mod
     from .sim.effects import parse_effect
+    from .sim.sensors import RobotSensors, laser_model
     from .sim.worlds import scenario
 
     base, *effect_specs = spec.split("+")
+    base, _, laser_name = base.partition("@")
     parts = base.split(":")[1:]
     if not parts or len(parts) > 3 or not parts[0]:
-        raise UsageError(f"{spec!r}: use sim:WORLD[:TRIAL[:SEED]][+EFFECT...]")
+        raise UsageError(f"{spec!r}: use sim:WORLD[:TRIAL[:SEED]][@LASER][+EFFECT...]")
     world = parts[0]
     trial = scenario(world).trial(parts[1] if len(parts) > 1 and parts[1] else None).name
     try:
         seed = int(parts[2]) if len(parts) > 2 else 0
     except ValueError:
         raise UsageError(f"{spec!r}: the seed must be an integer") from None
+    sensors = RobotSensors()
+    if laser_name:
+        sensors = replace(sensors, laser=laser_model(laser_name))
     effects = [parse_effect(e) for e in effect_specs]  # validates before anything is simulated
     src = Path(sim_mod.__file__).parent
     h = hashlib.sha256(b"".join(f.read_bytes() for f in sorted(src.glob("*.py"))))
     h.update("+".join(effect_specs).encode())
     code = h.hexdigest()[:12]
     tag = f"_fx{len(effects)}" if effects else ""
-    out = cache / "sim" / f"{world}_{trial}_s{seed}{tag}_{code}.bag"
+    lz = f"_{laser_name}" if laser_name else ""
+    out = cache / "sim" / f"{world}_{trial}_s{seed}{lz}{tag}_{code}.bag"
     if not out.exists():
-        sim_mod.write_simulation(sim_mod.simulate_trial(world, trial, effects, seed=seed), out)
+        sim_mod.write_simulation(sim_mod.simulate_trial(world, trial, effects, seed=seed, sensors=sensors), out)
     return out
 
 

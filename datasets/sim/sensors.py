@@ -40,6 +40,27 @@ class LaserParams:
         )
 
 
+LASER_MODELS: dict[str, LaserParams] = {
+    "urg-240": LaserParams(),  # Hokuyo URG-04LX: 240 degrees, 682 beams, 5.6 m (the default)
+    "180-512": LaserParams(fov=math.pi, step=math.pi / 511, max_beams=512, range_max=8.0),
+    "utm-270": LaserParams(fov=math.radians(270.0), step=math.radians(0.25), max_beams=1081, range_max=30.0,
+                           time_increment=1.0 / (10.0 * 1440.0)),  # Hokuyo UTM-30LX geometry (at 10 Hz)
+    "360": LaserParams(fov=2 * math.pi - math.radians(0.5), step=math.radians(0.5), max_beams=720, range_max=12.0,
+                       time_increment=1.0 / (10.0 * 720.0)),
+}
+"""Named laser geometries for simulated logs (``sim:WORLD:TRIAL@NAME``). Every model scans at 10 Hz so
+that runs on different lasers see the same number of scans; set ``rate_hz`` for a real 40 Hz UTM."""
+
+
+def laser_model(name: str) -> LaserParams:
+    from smokenav.core.errors import UsageError
+
+    try:
+        return LASER_MODELS[name]
+    except KeyError:
+        raise UsageError(f"unknown laser {name!r}; lasers: {', '.join(LASER_MODELS)}") from None
+
+
 @dataclass(frozen=True, slots=True)
 class SonarParams:
     """The P3-DX front ring: 8 transducers, a 15-degree cone, 5 m, published as a PointCloud at 10 Hz."""

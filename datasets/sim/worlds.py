@@ -164,8 +164,12 @@ BUILDERS: dict[str, Callable[[], Scenario]] = {
 
 
 def scenario(name: str) -> Scenario:
-    """The world ``name`` with its trials."""
+    """The world ``name`` with its trials: one of the study's, or a generated ``gen-KIND-SEED``."""
+    if name.startswith("gen-"):
+        from .generate import generated_scenario
+
+        return generated_scenario(name)
     try:
         return BUILDERS[name]()
     except KeyError:
-        raise UsageError(f"unknown world {name!r}; worlds: {', '.join(BUILDERS)}") from None
+        raise UsageError(f"unknown world {name!r}; worlds: {', '.join(BUILDERS)}, or gen-KIND-SEED") from None

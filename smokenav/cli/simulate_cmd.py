@@ -15,14 +15,19 @@ def register(sub: Any) -> None:
                     "OUT_manifest.json. With no --effect the log is as ideal as Stage.",
         epilog="Effects compose, e.g. --effect odom-systematic:Ed=1.01,Eb=1.02 --effect latency:s=0.05. "
                "Parameters are in SI units (m, s, rad). --list-effects shows them all.")
-    p.add_argument("world", metavar="WORLD", nargs="?", help="mrl-arena, 1r5map, r32-arena or glass-corridor")
+    p.add_argument("world", metavar="WORLD", nargs="?",
+                   help="mrl-arena, 1r5map, r32-arena, glass-corridor, or a generated world gen-KIND-SEED "
+                        "(KIND: office, repeated-rooms, corridor, loop, clutter, hall; trials tour and twice)")
     p.add_argument("--trial", help="trial name (default: the world's first)")
     p.add_argument("--effect", action="append", default=[], metavar="SPEC", help="add an effect (repeatable)")
     p.add_argument("--no-trial-effects", action="store_true",
                    help="do not add the trial's own effects (the smoke of the smoke trials)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--laser", default="urg-240", metavar="NAME",
+                   help="laser geometry: urg-240 (240 deg, 682 beams, 5.6 m; default), 180-512, utm-270 "
+                        "(1081 beams, 30 m) or 360")
     p.add_argument("--fov", type=float, default=None, metavar="RAD", help="laser field of view in rad "
-                   "(default 240 degrees = 4.1888; the study used pi)")
+                   "(default: the laser's; the study used pi)")
     p.add_argument("-o", "--output", type=Path, metavar="OUT.bag", help="bag to write")
     p.add_argument("--bag-format", choices=("ros1", "ros2"), default="ros1")
     p.add_argument("--list-effects", action="store_true", help="list the effect catalogue and exit")
@@ -37,7 +42,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
     from smokenav.core.errors import UsageError
     from smokenav.datasets.sim.effects import describe_catalogue, parse_effect
-    from smokenav.datasets.sim.sensors import RobotSensors
+    from smokenav.datasets.sim.generate import KINDS
+    from smokenav.datasets.sim.sensors import RobotSensors, laser_model
     from smokenav.datasets.sim.simulate import simulate_trial, write_simulation
     from smokenav.datasets.sim.worlds import BUILDERS, scenario
 
@@ -51,11 +57,13 @@ def _simulate(args: argparse.Namespace) -> int:
             for t in sc.trials.values():
                 extra = f" [effects: {', '.join(t.default_effects)}]" if t.default_effects else ""
                 print(f"    trial {t.name}: {t.description}{extra}")
+        print(f"gen-KIND-SEED: a generated world, KIND one of {', '.join(KINDS)}, any SEED >= 0; trials tour "
+              "(visit the places, come back past the start) and twice (the tour driven twice)")
         return 0
     if not args.output or not (args.world or args.all):
         raise UsageError("simulate needs WORLD and -o OUT.bag, or --all -o DIR (or --list-worlds / --list-effects)")
     effects = tuple(parse_effect(s) for s in args.effect)
-    sensors = RobotSensors()
+    sensors = replace(RobotSensors(), laser=laser_model(args.laser))
     if args.fov is not None:
         sensors = replace(sensors, laser=replace(sensors.laser, fov=args.fov))
     if args.all:
