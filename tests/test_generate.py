@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from smokenav.core.errors import UsageError
 from smokenav.datasets import open_log
 from smokenav.datasets.open import simulated_log
 from smokenav.datasets.sim.generate import KINDS, ROUTE_CLEARANCE, generated_scenario
 from smokenav.datasets.sim.robot import drive
 from smokenav.datasets.sim.sensors import LASER_MODELS
 from smokenav.datasets.sim.worlds import scenario
+
+from smokenav.core.errors import UsageError
 
 
 @pytest.mark.parametrize("kind", KINDS)

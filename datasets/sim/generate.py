@@ -18,6 +18,7 @@ fails is redrawn from the same seed stream), and stay under about ten minutes at
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import zlib
@@ -67,8 +68,8 @@ def generated_scenario(name: str) -> Scenario:
 def _route_clearance(world: World, start: tuple[float, float], route: Route) -> float:
     pts = np.array([start, *route], dtype=np.float64)
     dense = [pts[:1]]
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
-        n = max(2, int(math.ceil(float(np.hypot(*(b - a))) / 0.05)) + 1)
+    for a, b in itertools.pairwise(pts):
+        n = max(2, math.ceil(float(np.hypot(*(b - a))) / 0.05) + 1)
         dense.append(a + (b - a) * np.linspace(0.0, 1.0, n)[1:, None])
     return float(world.clearance(np.concatenate(dense)).min())
 
