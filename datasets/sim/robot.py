@@ -35,6 +35,7 @@ class Motion:
     poses: NDArray[np.float64]  # (N, 3)
     v: NDArray[np.float64]  # forward speed over [t_k, t_k+1)
     w: NDArray[np.float64]  # turn rate over [t_k, t_k+1)
+    u: NDArray[np.float64] | None = None  # lateral speed (left, REP 103) over [t_k, t_k+1); None: zero
 
     @property
     def duration(self) -> float:
@@ -46,18 +47,24 @@ class Motion:
         k = np.clip(np.searchsorted(self.t, tq, side="right") - 1, 0, self.t.size - 1)
         dt = tq - self.t[k]
         p = self.poses[k]
-        return _advance(p, self.v[k], self.w[k], dt)
+        return _advance(p, self.v[k], self.w[k], dt, None if self.u is None else self.u[k])
 
 
-def _advance(p: NDArray[np.float64], v: NDArray[np.float64], w: NDArray[np.float64], dt: NDArray[np.float64]
-             ) -> NDArray[np.float64]:
-    """Exact unicycle motion from poses ``p`` for ``dt`` at constant (v, w)."""
+def _advance(p: NDArray[np.float64], v: NDArray[np.float64], w: NDArray[np.float64], dt: NDArray[np.float64],
+             u: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """Exact motion from poses ``p`` for ``dt`` at constant body velocities (forward ``v``, lateral ``u``, turn
+    ``w``): a unicycle when ``u`` is None."""
     th = p[..., 2]
     dth = w * dt
     small = np.abs(dth) < 1e-9
     safe_w = np.where(small, 1.0, w)
-    dx = np.where(small, v * dt * np.cos(th + dth / 2), v / safe_w * (np.sin(th + dth) - np.sin(th)))
-    dy = np.where(small, v * dt * np.sin(th + dth / 2), -v / safe_w * (np.cos(th + dth) - np.cos(th)))
+    s1, c1 = np.sin(th + dth), np.cos(th + dth)
+    s0, c0 = np.sin(th), np.cos(th)
+    dx = np.where(small, v * dt * np.cos(th + dth / 2), v / safe_w * (s1 - s0))
+    dy = np.where(small, v * dt * np.sin(th + dth / 2), -v / safe_w * (c1 - c0))
+    if u is not None:
+        dx = dx + np.where(small, -u * dt * np.sin(th + dth / 2), u / safe_w * (c1 - c0))
+        dy = dy + np.where(small, u * dt * np.cos(th + dth / 2), u / safe_w * (s1 - s0))
     out = np.empty_like(p)
     out[..., 0] = p[..., 0] + dx
     out[..., 1] = p[..., 1] + dy
@@ -107,11 +114,13 @@ def drive(start: Pose2D, waypoints: tuple[tuple[float, float], ...], params: Dri
     return Motion(np.array(ts), np.array(ps), np.array(vs), np.array(ws))
 
 
-def motion_from_poses(t: NDArray[np.float64], poses: NDArray[np.float64]) -> Motion:
-    """A Motion through given stamped poses (e.g. a real log's trajectory), constant (v, w) in between.
+def motion_from_poses(t: NDArray[np.float64], poses: NDArray[np.float64], lateral: bool = False) -> Motion:
+    """A Motion through given stamped poses (e.g. a real log's trajectory), constant velocities in between.
 
-    Each step's (v, w) is chosen so the exact unicycle motion lands on the next pose's
-    heading and travels the chord length; lateral motion a unicycle cannot make is dropped.
+    Each step's body velocities are chosen so the exact motion lands on the next pose. Without ``lateral``
+    the motion is a unicycle's (forward speed and turn rate, travelling the chord length; sideways motion a
+    unicycle cannot make is dropped); with it the step also carries a lateral speed, so the motion passes
+    through every given pose exactly (a twin replays an estimated path as it is).
     """
     t = np.asarray(t, dtype=np.float64)
     p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
@@ -119,6 +128,17 @@ def motion_from_poses(t: NDArray[np.float64], poses: NDArray[np.float64]) -> Mot
     if (dt <= 0).any():
         raise ValueError("motion_from_poses: stamps must increase")
     dth = (np.diff(p[:, 2]) + np.pi) % (2 * np.pi) - np.pi
+    if lateral:
+        # displacement in the start frame = sinc(dth/2) R(dth/2) (v, u) dt; invert
+        c, s = np.cos(p[:-1, 2]), np.sin(p[:-1, 2])
+        d = np.diff(p[:, :2], axis=0)
+        bx, by = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+        half = dth / 2
+        sinc = np.where(np.abs(half) > 1e-12, np.sin(half) / np.where(np.abs(half) > 1e-12, half, 1.0), 1.0)
+        ch, sh = np.cos(half), np.sin(half)
+        v = (ch * bx + sh * by) / sinc / dt
+        u = (-sh * bx + ch * by) / sinc / dt
+        return Motion(t - t[0], p.copy(), np.append(v, 0.0), np.append(dth / dt, 0.0), np.append(u, 0.0))
     chord = np.hypot(*np.diff(p[:, :2], axis=0).T)
     heading = np.arctan2(np.diff(p[:, 1]), np.diff(p[:, 0]))
     sign = np.where(np.cos(heading - (p[:-1, 2] + dth / 2)) >= 0, 1.0, -1.0)

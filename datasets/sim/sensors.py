@@ -25,12 +25,20 @@ class LaserParams:
     time_increment: float = 1.0 / (10.0 * 1024.0)  # s per step
     mount: Pose2D = Pose2D(0.13, 0.0, 0.0)  # base_link -> laser, as published on /tf_static
     frame_id: str = "laser"
+    angle_min: float | None = None  # rad; None: the field of view centred on the laser's x axis
+
+    @staticmethod
+    def like(g: ScanGeometry, mount: Pose2D, rate_hz: float) -> LaserParams:
+        """The laser that produced scans of geometry ``g`` (a real log's), mounted at ``mount``."""
+        return LaserParams(fov=g.angle_increment * (g.beams - 1), step=g.angle_increment, max_beams=g.beams,
+                           range_min=g.range_min, range_max=g.range_max, rate_hz=rate_hz,
+                           time_increment=g.time_increment, mount=mount, frame_id=g.frame_id, angle_min=g.angle_min)
 
     def geometry(self) -> ScanGeometry:
         beams = min(self.max_beams, int(round(self.fov / self.step)) + 1)
         return ScanGeometry(
             beams=beams,
-            angle_min=-(beams - 1) * self.step / 2.0,
+            angle_min=-(beams - 1) * self.step / 2.0 if self.angle_min is None else self.angle_min,
             angle_increment=self.step,
             range_min=self.range_min,
             range_max=self.range_max,

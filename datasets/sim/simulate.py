@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
 from ..bag_writer import BagWriter
 from .effects import BeamState, Effect, SonarState, parse_effect
-from .raycast import cast_rays, cos_incidence
+from .gridworld import GridWorld
 from .robot import DriveParams, Motion, drive
 from .sensors import RobotSensors
 from .smoke import extinction_at
@@ -47,11 +47,24 @@ class SimConfig:
     seed: int = 0
 
 
+@dataclass(frozen=True, eq=False)
+class Schedule:
+    """When each sensor samples (s after ``start_ns``), for replaying a real log's own stamps; without one the
+    simulator samples at the sensors' rates from ``START_NS``."""
+
+    start_ns: int
+    scan_t: NDArray[np.float64]
+    odom_t: NDArray[np.float64]
+    sonar_t: NDArray[np.float64] | None = None
+    smoke_t: NDArray[np.float64] | None = None
+    ground_truth_t: NDArray[np.float64] | None = None
+
+
 @dataclass(eq=False)
 class SimLog:
     """Everything a simulated run produced, in memory."""
 
-    world: World
+    world: World | GridWorld
     geometry: ScanGeometry
     scans: list[LaserScan]
     odom_stamps: NDArray[np.int64]
@@ -72,14 +85,14 @@ class SimLog:
 class _Ctx:
     """World facts the laser effects look up."""
 
-    def __init__(self, world: World, zones: tuple[SmokeZone, ...]) -> None:
+    def __init__(self, world: World | GridWorld, zones: tuple[SmokeZone, ...]) -> None:
         self.world = world
         self.transparent = world.transparent
         self.laser_dropout = world.laser_dropout
         self.smoke_zones = zones
 
     def cos_of(self, angles: NDArray[np.float64], idx: NDArray[np.int64]) -> NDArray[np.float64]:
-        return cos_incidence(angles, idx, self.world.segments)
+        return self.world.cos_incidence(angles, idx)
 
 
 def _rng(seed: int, name: str) -> np.random.Generator:
@@ -92,9 +105,11 @@ def _times(duration: float, rate: float, phase: float) -> NDArray[np.float64]:
     return phase + np.arange(max(n, 0)) / rate
 
 
-def simulate(world: World, motion: Motion, smoke: tuple[SmokeZone, ...] = (), config: SimConfig = SimConfig()
-             ) -> SimLog:
-    """Simulate the robot's sensors along ``motion`` through ``world``."""
+def simulate(world: World | GridWorld, motion: Motion, smoke: tuple[SmokeZone, ...] = (), config: SimConfig = SimConfig(),
+             schedule: Schedule | None = None) -> SimLog:
+    """Simulate the robot's sensors along ``motion`` through ``world``, at the sensors' rates or at the
+    stamps of ``schedule`` (a scan's stamp is its first beam's time, plus any latency effect)."""
+    t0_ns = START_NS if schedule is None else schedule.start_ns
     effects = tuple(sorted(config.effects, key=lambda e: e.STAGE))
     sensors = config.sensors
     lp = sensors.laser
@@ -109,21 +124,19 @@ def simulate(world: World, motion: Motion, smoke: tuple[SmokeZone, ...] = (), co
         distort = distort or e.distorts_motion()
     ctx = _Ctx(world, smoke)
     rngs = {e.NAME: _rng(config.seed, e.NAME) for e in effects}
-    segs = world.segments
-    transparent = world.transparent
     beam_angles = geom.angles()
     sweep = (geom.beams - 1) * geom.time_increment
 
     # --- laser -------------------------------------------------------------
-    scan_t = _times(motion.duration - sweep, lp.rate_hz, 0.05)
+    scan_t = _times(motion.duration - sweep, lp.rate_hz, 0.05) if schedule is None else schedule.scan_t
     scans: list[LaserScan] = []
     beam_dt = np.arange(geom.beams) * geom.time_increment if distort else np.zeros(geom.beams)
     for tk in scan_t:
         base = motion.pose_at(tk + beam_dt)
         laser = se2_compose(base, actual.as_array()[None])
         ang = laser[:, 2] + beam_angles
-        d_all, i_all, d_op, i_op = cast_rays(laser[:, :2], ang, segs, transparent, 1e4)
-        st = BeamState(ranges=d_all.copy(), segment=i_all, cos_incidence=cos_incidence(ang, i_all, segs),
+        d_all, i_all, d_op, i_op = world.cast(laser[:, :2], ang, 1e4)
+        st = BeamState(ranges=d_all.copy(), segment=i_all, cos_incidence=world.cos_incidence(ang, i_all),
                        origin=laser[:, :2], angles=ang, d_opaque=d_op, seg_opaque=i_op, t=float(tk),
                        range_min=geom.range_min, range_max=geom.range_max)
         for e in effects:
@@ -137,7 +150,7 @@ def simulate(world: World, motion: Motion, smoke: tuple[SmokeZone, ...] = (), co
         for e in effects:
             if e.STAGE >= 90:
                 e.laser(st, rngs[e.NAME], ctx)
-        stamp = START_NS + int(round((tk + latency) * NS))
+        stamp = t0_ns + int(round((tk + latency) * NS))
         scans.append(LaserScan(stamp, st.ranges.astype(np.float32), geom))
     header_t = scan_t + latency
     truth = Trajectory2D(np.array([s.stamp_ns for s in scans], dtype=np.int64), motion.pose_at(header_t), "map")
@@ -149,23 +162,29 @@ def simulate(world: World, motion: Motion, smoke: tuple[SmokeZone, ...] = (), co
     for e in effects:
         ds, dth = e.odometry_step(ds, dth)
     odo_motion = _integrate(motion.t, ds, dth)
-    odom_t = _times(motion.duration, sensors.odom_rate_hz, 0.0)
+    odom_t = _times(motion.duration, sensors.odom_rate_hz, 0.0) if schedule is None else schedule.odom_t
     odom = odo_motion.pose_at(odom_t)
     if any(type(e).odometry_noise is not Effect.odometry_noise for e in effects):
         odom = _noisy_chain(odom, effects, rngs)
     k = np.clip(np.searchsorted(odo_motion.t, odom_t, side="right") - 1, 0, odo_motion.t.size - 1)
     twist = np.column_stack((odo_motion.v[k], odo_motion.w[k]))
     gt_t = _times(motion.duration, sensors.ground_truth_rate_hz, 0.0)
+    if schedule is not None and schedule.ground_truth_t is not None:
+        gt_t = schedule.ground_truth_t
 
     # --- sonar and smoke sensor ----------------------------------------------
     if sensors.sonar is not None:
         sonar_t = _times(motion.duration, sensors.sonar.rate_hz, 0.025)
+        if schedule is not None and schedule.sonar_t is not None:
+            sonar_t = schedule.sonar_t
         sonar_pts = np.stack([_sonar_reading(world, motion.pose_at(np.array([t]))[0], sensors, effects, rngs)
                               for t in sonar_t]) if sonar_t.size else np.zeros((0, 8, 2))
     else:
         sonar_t, sonar_pts = np.zeros(0), np.zeros((0, 0, 2))
     if smoke:
         smoke_t = _times(motion.duration, sensors.smoke_rate_hz, 0.0)
+        if schedule is not None and schedule.smoke_t is not None:
+            smoke_t = schedule.smoke_t
         poses = motion.pose_at(smoke_t)
         vals = np.array([extinction_at(smoke, p[0], p[1], t) for p, t in zip(poses, smoke_t, strict=True)])
         for e in effects:
@@ -174,7 +193,7 @@ def simulate(world: World, motion: Motion, smoke: tuple[SmokeZone, ...] = (), co
         smoke_t, vals = np.zeros(0), np.zeros(0)
 
     def ns(t: NDArray[np.float64]) -> NDArray[np.int64]:
-        return START_NS + np.round(t * NS).astype(np.int64)
+        return t0_ns + np.round(t * NS).astype(np.int64)
 
     return SimLog(
         world=world, geometry=geom, scans=scans, odom_stamps=ns(odom_t), odom_poses=odom, odom_twist=twist,
@@ -220,7 +239,7 @@ def _noisy_chain(odom: NDArray[np.float64], effects: tuple[Effect, ...], rngs: d
     return out
 
 
-def _sonar_reading(world: World, base: NDArray[np.float64], sensors: RobotSensors, effects: tuple[Effect, ...],
+def _sonar_reading(world: World | GridWorld, base: NDArray[np.float64], sensors: RobotSensors, effects: tuple[Effect, ...],
                    rngs: dict[str, np.random.Generator]) -> NDArray[np.float64]:
     sp = sensors.sonar
     assert sp is not None
@@ -232,8 +251,8 @@ def _sonar_reading(world: World, base: NDArray[np.float64], sensors: RobotSensor
     world_tr = se2_compose(np.broadcast_to(base, tr.shape), tr)
     ang = (world_tr[:, 2:3] + offsets[None, :]).ravel()
     orig = np.repeat(world_tr[:, :2], n, axis=0)
-    d, idx, _, _ = cast_rays(orig, ang, world.segments, None, 1e4)
-    cosi = cos_incidence(ang, idx, world.segments)
+    d, idx, _, _ = world.cast(orig, ang, 1e4)  # the sonar sees glass
+    cosi = world.cos_incidence(ang, idx)
     inc = np.arccos(np.clip(cosi, 0.0, 1.0))
     echo = (idx >= 0) & (inc <= crit[np.maximum(idx, 0)]) & (d < ring.max_range)
     dd = np.where(echo, d, np.inf).reshape(-1, n)
@@ -245,19 +264,15 @@ def _sonar_reading(world: World, base: NDArray[np.float64], sensors: RobotSensor
         j = i * n + centre
         if idx[j] < 0 or echo[j]:
             continue
-        seg = world.segments[idx[j]]
-        ex, ey = seg[2] - seg[0], seg[3] - seg[1]
-        nx, ny = -ey, ex
-        L = np.hypot(nx, ny)
-        nx, ny = nx / L, ny / L
+        nx, ny = world.normals(idx[j:j + 1])[0]
         dx, dy = np.cos(ang[j]), np.sin(ang[j])
         dot = dx * nx + dy * ny
         rx, ry = dx - 2 * dot * nx, dy - 2 * dot * ny
         hit = orig[j] + d[j] * np.array([dx, dy])
-        d2, i2, _, _ = cast_rays(hit[None, :] + 1e-6 * np.array([[rx, ry]]), np.array([np.arctan2(ry, rx)]),
-                                 world.segments, None, 1e4)
+        back = np.array([np.arctan2(ry, rx)])
+        d2, i2, _, _ = world.cast(hit[None, :] + 1e-6 * np.array([[rx, ry]]), back, 1e4)
         if i2[0] >= 0:
-            c2 = cos_incidence(np.array([np.arctan2(ry, rx)]), i2, world.segments)[0]
+            c2 = world.cos_incidence(back, i2)[0]
             if np.arccos(min(c2, 1.0)) <= crit[i2[0]]:
                 alt[i] = d[j] + d2[0]
     state = SonarState(ranges=ranges, alternatives=alt, max_range=ring.max_range)

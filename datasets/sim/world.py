@@ -96,6 +96,25 @@ class World:
     def laser_dropout(self) -> NDArray[np.float64]:
         return np.array([self.materials[i].laser_dropout for i in self.material_index])
 
+    def cast(self, origins: NDArray[np.float64], angles: NDArray[np.float64], max_range: float = 1e4
+             ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
+        """Nearest hit (distance, segment) per ray over all segments and over the opaque ones."""
+        from .raycast import cast_rays
+
+        return cast_rays(origins, angles, self.segments, self.transparent, max_range)
+
+    def cos_incidence(self, angles: NDArray[np.float64], idx: NDArray[np.int64]) -> NDArray[np.float64]:
+        from .raycast import cos_incidence
+
+        return cos_incidence(angles, idx, self.segments)
+
+    def normals(self, idx: NDArray[np.int64]) -> NDArray[np.float64]:
+        """(N, 2) unit normals of the segments hit (zeros where ``idx`` < 0)."""
+        seg = self.segments[np.maximum(idx, 0)]
+        n = np.column_stack((-(seg[:, 3] - seg[:, 1]), seg[:, 2] - seg[:, 0]))
+        n /= np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-18)[:, None]
+        return np.where((idx >= 0)[:, None], n, 0.0)
+
     def clearance(self, xy: NDArray[np.floating]) -> NDArray[np.float64]:
         """Distance (m) from each (x, y) to the nearest wall or obstacle segment."""
         p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)

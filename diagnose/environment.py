@@ -1,0 +1,104 @@
+"""Environment: where the log sees what the map lacks, or misses what the map has.
+
+A beam whose residual against the twin is beyond :data:`~.laser.GATE_M` is not laser error: a log range
+much shorter than the twin's is something in front of the mapped surface (a person, a door left open on
+the map and closed now, smoke), one much longer is a mapped surface the beam went through or past (glass,
+a moved object, a door). Beams at the twin's depth edges are left out (a mixed pixel or an edge a cell
+away is not the environment). The heat map counts each kind per map cell, as a fraction of the beams the
+twin aimed at that cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .compare import Statistic, measure
+from .laser import EDGE_JUMP_M, GATE_M
+from .pairing import Pair
+
+HEAT_CELL_M = 0.25
+
+
+@dataclass(frozen=True, eq=False)
+class Heatmap:
+    """Per cell (row 0 at ``origin``'s y), the fraction of the returns there (the twin's, plus the log's
+    unexpected ones) that disagreed."""
+
+    origin: tuple[float, float]
+    cell_m: float
+    unexpected: NDArray[np.float32]  # the log saw something in front of the map's surface
+    missing: NDArray[np.float32]  # the log saw through or past the map's surface
+    aimed: NDArray[np.int32]
+
+    def hotspots(self, count: int = 5, min_beams: int = 20) -> list[dict[str, float]]:
+        """The cells with the largest disagreement, most first."""
+        tot = np.where(self.aimed >= min_beams, self.unexpected + self.missing, 0.0)
+        order = np.argsort(tot, axis=None)[::-1][:count]
+        out = []
+        for flat in order:
+            r, c = np.unravel_index(flat, tot.shape)
+            if tot[r, c] <= 0:
+                break
+            out.append({"x": self.origin[0] + (c + 0.5) * self.cell_m, "y": self.origin[1] + (r + 0.5) * self.cell_m,
+                        "unexpected": float(self.unexpected[r, c]), "missing": float(self.missing[r, c]),
+                        "beams": int(self.aimed[r, c])})
+        return out
+
+
+def _not_edge(twin: NDArray[np.float32]) -> NDArray[np.bool_]:
+    with np.errstate(invalid="ignore"):
+        j = np.abs(np.diff(twin, axis=1))
+        e = ~np.isfinite(j) | (j > EDGE_JUMP_M)
+    near = np.zeros(twin.shape, dtype=bool)
+    near[:, :-1] |= e
+    near[:, 1:] |= e
+    return ~near
+
+
+def environment_statistics(p: Pair, seed: int) -> tuple[list[Statistic], Heatmap]:
+    usable = p.usable() & _not_edge(p.twin)
+    with np.errstate(invalid="ignore"):
+        e = p.real.astype(np.float64) - p.twin
+    short = usable & (e < -GATE_M)
+    long_ = usable & (e > GATE_M)
+    n_use = usable.sum(1).astype(float)
+    s_cnt, l_cnt = short.sum(1).astype(float), long_.sum(1).astype(float)
+    out = [
+        measure("environment", "unexpected obstacles", "1", p.scans,
+                lambda i: (float(s_cnt[i].sum() / max(n_use[i].sum(), 1.0)), 0.0), p.fidelity.rate, seed),
+        measure("environment", "missing surfaces", "1", p.scans,
+                lambda i: (float(l_cnt[i].sum() / max(n_use[i].sum(), 1.0)), 0.0), p.fidelity.rate, seed),
+    ]
+    # heat map: unexpected obstacles where the log's beam ended, missing surfaces where the twin's did
+    a = p.laser_poses[:, 2:3] + p.angles[None, :]
+    ca, sa = np.cos(a), np.sin(a)
+    tr = np.where(usable, p.twin, np.nan)
+    rr = np.where(short, p.real, np.nan)
+    tx, ty = p.laser_poses[:, 0:1] + tr * ca, p.laser_poses[:, 1:2] + tr * sa
+    rx, ry = p.laser_poses[:, 0:1] + rr * ca, p.laser_poses[:, 1:2] + rr * sa
+    ok_t = np.isfinite(tx)
+    ok_r = np.isfinite(rx)
+    if ok_t.any():
+        xs = np.concatenate((tx[ok_t], rx[ok_r]))
+        ys = np.concatenate((ty[ok_t], ry[ok_r]))
+        x0, y0 = float(np.floor(xs.min())), float(np.floor(ys.min()))
+        w = int(np.ceil((xs.max() - x0) / HEAT_CELL_M)) + 1
+        h = int(np.ceil((ys.max() - y0) / HEAT_CELL_M)) + 1
+
+        def cells(x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.int64]:
+            return ((y - y0) / HEAT_CELL_M).astype(np.int64) * w + ((x - x0) / HEAT_CELL_M).astype(np.int64)
+
+        ft, fr = cells(tx[ok_t], ty[ok_t]), cells(rx[ok_r], ry[ok_r])
+        aimed = np.bincount(ft, minlength=h * w) + np.bincount(fr, minlength=h * w)
+        mi = np.bincount(ft, weights=long_[ok_t].astype(float), minlength=h * w)
+        un = np.bincount(fr, minlength=h * w).astype(float)
+        den = np.maximum(aimed, 1)
+        heat = Heatmap((x0, y0), HEAT_CELL_M, (un / den).reshape(h, w).astype(np.float32),
+                       (mi / den).reshape(h, w).astype(np.float32), aimed.reshape(h, w).astype(np.int32))
+    else:
+        z = np.zeros((1, 1), dtype=np.float32)
+        heat = Heatmap((0.0, 0.0), HEAT_CELL_M, z, z, z.astype(np.int32))
+    return out, heat

@@ -1,0 +1,140 @@
+"""Timing: the offset between scan and odometry stamps, stamp jitter and dropped scans.
+
+The offset is the lag that best aligns the scans' own rotation (each scan registered to the one before, by
+point-to-point ICP, Besl & McKay 1992, from the identity, so odometry cannot bias it) with the odometry's:
+the tau minimising sum_k (dth_scan_k - [th_odo(t_k+1 - tau) - th_odo(t_k - tau)])^2 over a grid of
++-:data:`MAX_LAG_S`, refined by a parabola through the best three. A positive lag means the scans are
+stamped later than they were measured. Its uncertainty is a block bootstrap over the per-scan terms.
+
+The twin replays the log's stamps (so its scans pair with the log's), but an ideal simulator's clock is
+regular: jitter and dropped scans are compared with zero.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from smokenav.core.tracks import PoseTrack
+
+from .compare import Statistic, measure
+
+MAX_LAG_S = 0.5
+LAG_STEP_S = 0.002
+ICP_ITERATIONS = 20
+ICP_MATCH_M = 0.3
+TOL_LAG_S = 0.01  # what ICP on a twin's own scans resolves
+TOL_JITTER = 0.05  # of the scan period
+TOL_DROPS = 0.002
+
+
+@dataclass(frozen=True, eq=False)
+class TimingDetail:
+    lags_s: NDArray[np.float64]
+    cost_real: NDArray[np.float64]  # normalised cost per candidate lag
+    cost_twin: NDArray[np.float64]
+    periods_s: NDArray[np.float64]
+
+
+def icp_rotation(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+    """Heading change from point set ``a`` (previous scan, laser frame) to ``b`` (this scan): b's pose in a's
+    frame, by point-to-point ICP with a match gate."""
+    if a.shape[0] < 10 or b.shape[0] < 10:
+        return math.nan
+    tree = cKDTree(a)
+    R = np.eye(2)
+    t = np.zeros(2)
+    for _ in range(ICP_ITERATIONS):
+        q = b @ R.T + t
+        d, j = tree.query(q, distance_upper_bound=ICP_MATCH_M)
+        m = np.isfinite(d)
+        if m.sum() < 10:
+            return math.nan
+        p, r = q[m], a[j[m]]
+        pc, rc = p.mean(0), r.mean(0)
+        H = (p - pc).T @ (r - rc)
+        U, _, Vt = np.linalg.svd(H)
+        dR = Vt.T @ U.T
+        if np.linalg.det(dR) < 0:
+            Vt[1] *= -1
+            dR = Vt.T @ U.T
+        R = dR @ R
+        t = dR @ t + (rc - dR @ pc)
+        if abs(math.atan2(dR[1, 0], dR[0, 0])) < 1e-6:
+            break
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+def scan_rotations(ranges: NDArray[np.float32], angles: NDArray[np.float64], range_max: float) -> NDArray[np.float64]:
+    """Heading change between consecutive scans (N-1,), from the scans alone."""
+    c, s = np.cos(angles), np.sin(angles)
+    pts = []
+    for r in ranges:
+        with np.errstate(invalid="ignore"):
+            m = np.isfinite(r) & (r < range_max)
+        pts.append(np.column_stack((r[m] * c[m], r[m] * s[m])).astype(np.float64))
+    return np.array([icp_rotation(pts[k], pts[k + 1]) for k in range(len(pts) - 1)])
+
+
+def _lag_costs(stamps_ns: NDArray[np.int64], dth_scan: NDArray[np.float64], odom: PoseTrack
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    lags = np.arange(-MAX_LAG_S, MAX_LAG_S + 1e-12, LAG_STEP_S)
+    t = (stamps_ns - stamps_ns[0]) / 1e9
+    to = (odom.stamps_ns - stamps_ns[0]) / 1e9
+    th = np.unwrap(odom.poses[:, 2])
+    ok = np.isfinite(dth_scan)
+    C = np.zeros((lags.size, dth_scan.size))
+    for i, lag in enumerate(lags):
+        h = np.interp(t - lag, to, th)
+        d = dth_scan - np.diff(h)
+        C[i] = np.where(ok, d * d, 0.0)
+    return lags, C
+
+
+def _best_lag(lags: NDArray[np.float64], cost: NDArray[np.float64]) -> float:
+    i = int(np.argmin(cost))
+    if 0 < i < lags.size - 1:
+        y0, y1, y2 = cost[i - 1], cost[i], cost[i + 1]
+        den = y0 - 2 * y1 + y2
+        if den > 0:
+            return float(lags[i] + 0.5 * (y0 - y2) / den * (lags[1] - lags[0]))
+    return float(lags[i])
+
+
+def timing_statistics(stamps_ns: NDArray[np.int64], real_ranges: NDArray[np.float32],
+                      twin_ranges: NDArray[np.float32], angles: NDArray[np.float64], range_max: float,
+                      odom_real: PoseTrack | None, odom_twin: PoseTrack | None, seed: int
+                      ) -> tuple[list[Statistic], TimingDetail]:
+    out: list[Statistic] = []
+    periods = np.diff(stamps_ns) / 1e9
+    nominal = float(np.median(periods)) if periods.size else 0.1
+    lags = np.zeros(0)
+    cr = ct = np.zeros(0)
+    if odom_real is not None and odom_twin is not None and stamps_ns.size > 20:
+        rot_r = scan_rotations(real_ranges, angles, range_max)
+        rot_t = scan_rotations(twin_ranges, angles, range_max)
+        lags, Cr = _lag_costs(stamps_ns, rot_r, odom_real)
+        _, Ct = _lag_costs(stamps_ns, rot_t, odom_twin)
+        out.append(measure("timing", "scan-odometry lag", "s", Cr.shape[1],
+                           lambda i: (_best_lag(lags, Cr[:, i].sum(1)), _best_lag(lags, Ct[:, i].sum(1))),
+                           TOL_LAG_S, seed))
+        cr = Cr.sum(1) / max(Cr.sum(1).max(), 1e-18)
+        ct = Ct.sum(1) / max(Ct.sum(1).max(), 1e-18)
+    if periods.size > 10:
+        dev = periods - nominal
+        missing = np.where(periods > 1.5 * nominal, np.round(periods / nominal) - 1.0, 0.0)
+
+        def jitter(i: NDArray[np.int64]) -> tuple[float, float]:
+            d = dev[i]
+            d = d[missing[i] == 0]
+            return (float(1.4826 * np.median(np.abs(d - np.median(d)))) if d.size else 0.0), 0.0
+
+        out.append(measure("timing", "scan stamp jitter", "s", periods.size, jitter, TOL_JITTER * nominal, seed))
+        out.append(measure("timing", "dropped scans", "1", periods.size,
+                           lambda i: (float(missing[i].sum() / (i.size + missing[i].sum())), 0.0), TOL_DROPS, seed))
+    return out, TimingDetail(lags, cr, ct, periods)
+

@@ -1,0 +1,105 @@
+"""Where the log and its twin diverge: every stage's statistics, in causal order.
+
+Timing comes first: a lag between scan and odometry stamps puts every scan where the robot was a moment
+earlier, which would otherwise show as laser noise and environment clutter. When the lag is significant the
+twin is rebuilt along the path shifted by it, and the laser and environment are measured on that
+compensated twin (the report says so). Likewise a significant mount error (fitted with the laser
+statistics) is compensated before the environment is measured, so that a mis-mounted laser is not reported as
+a changed world. Odometry is measured against the reference path, which is not
+built from the scans' stamps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from smokenav.core.geometry import Pose2D
+from smokenav.core.log import Log
+from smokenav.core.trajectory import Trajectory2D
+from smokenav.datasets.sim.gridworld import GridWorld
+from smokenav.datasets.sim.simulate import SimLog, to_log
+from smokenav.datasets.sim.world import World
+
+from .compare import Statistic
+from .environment import Heatmap, environment_statistics
+from .laser import LaserDetail, laser_statistics
+from .odometry import OdometryDetail, odometry_statistics
+from .pairing import Pair, pair
+from .timing import TimingDetail, timing_statistics
+from .twin import TwinCoverage, build_twin
+
+STAGES = ("odometry", "timing", "laser", "environment")
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True, eq=False)
+class Where:
+    statistics: tuple[Statistic, ...]
+    twin: SimLog
+    coverage: TwinCoverage
+    pair: Pair
+    lag_compensated_s: float  # the lag the laser and environment statistics were measured after (0: none)
+    mount_compensated: Pose2D | None  # the mount the environment statistics were measured with (None: the log's)
+    laser: LaserDetail
+    odometry: OdometryDetail | None
+    timing: TimingDetail
+    heatmap: Heatmap
+
+    def stage_scores(self) -> list[tuple[str, float, bool]]:
+        """(stage, score, significant), most discrepant first; a stage's score is its largest statistic's."""
+        out = []
+        for st in STAGES:
+            ss = [s for s in self.statistics if s.stage == st]
+            if ss:
+                out.append((st, max(s.score for s in ss), any(s.significant for s in ss)))
+        return sorted(out, key=lambda t: (-t[1], STAGES.index(t[0])))
+
+
+def shifted(path: Trajectory2D, lag_s: float) -> Trajectory2D:
+    """The path as scans stamped ``lag_s`` late see it: the pose at stamp t is the path's at t - lag."""
+    return Trajectory2D(path.stamps_ns + int(round(lag_s * 1e9)), path.poses, path.frame_id)
+
+
+def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
+          progress: Progress | None = None) -> Where:
+    say = progress or (lambda _s: None)
+    say("twin")
+    twin, cov = build_twin(log, world, path, seed=seed)
+    p = pair(log, twin, world, path)
+    tlog = to_log(twin)
+    say("timing")
+    t_stats, t_detail = timing_statistics(p.stamps_ns, p.real, p.twin, p.angles, p.range_max, log.odometry,
+                                          tlog.odometry, seed)
+    lag = next((s for s in t_stats if s.name == "scan-odometry lag"), None)
+    comp = 0.0
+    lp = p
+    if lag is not None and lag.significant:
+        comp = lag.difference
+        say("twin (lag-compensated)")
+        ctwin, _ = build_twin(log, world, shifted(path, comp), seed=seed)
+        lp = pair(log, ctwin, world, shifted(path, comp))
+    say("laser")
+    l_stats, l_detail = laser_statistics(lp, seed)
+    mount_stats = [s for s in l_stats if s.name.startswith("mount ")]
+    mount_fix = None
+    if any(s.significant for s in mount_stats):
+        dx, dy, dyaw = l_detail.fit[2:5]
+        mount_fix = log.laser_mount.compose(Pose2D(dx, dy, dyaw))
+        say("twin (mount-compensated)")
+        cpath = shifted(path, comp)
+        mtwin, _ = build_twin(log, world, cpath, seed=seed, mount=mount_fix)
+        lp = pair(log, mtwin, world, cpath)
+    say("environment")
+    e_stats, heat = environment_statistics(lp, seed)
+    say("odometry")
+    odo_r, ok_r, _ = log.odometry_at_scans()
+    odo_t, ok_t, _ = tlog.odometry_at_scans()
+    ref = twin.truth.poses
+    # the log's odometry at the twin's scans (the twin covers a subset of the log's scans)
+    idx = np.searchsorted(log.scan_stamps_ns, p.stamps_ns)
+    o_stats, o_detail = odometry_statistics(ref, odo_r[idx], ref, odo_t, ok_r[idx] & ok_t, seed)
+    stats = tuple(o_stats + t_stats + l_stats + e_stats)
+    return Where(stats, twin, cov, p, comp, mount_fix, l_detail, o_detail, t_detail, heat)
