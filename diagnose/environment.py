@@ -20,6 +20,7 @@ from .laser import EDGE_JUMP_M, GATE_M
 from .pairing import Pair
 
 HEAT_CELL_M = 0.25
+HOT_P = 1e-4  # per-cell tail probability of a hotspot (thousands of cells are tested)
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,12 +59,77 @@ def _not_edge(twin: NDArray[np.float32]) -> NDArray[np.bool_]:
     return ~near
 
 
-def environment_statistics(p: Pair, seed: int) -> tuple[list[Statistic], Heatmap]:
-    usable = p.usable() & _not_edge(p.twin)
+def _twin_cells(p: Pair) -> NDArray[np.int64]:
+    """Per beam, the heat-map cell where the twin's beam ended (-1: no hit)."""
+    a = p.laser_poses[:, 2:3] + p.angles[None, :]
+    hit = p.twin_hit()
+    tr = np.where(hit, p.twin, 0.0)
+    x = p.laser_poses[:, 0:1] + tr * np.cos(a)
+    y = p.laser_poses[:, 1:2] + tr * np.sin(a)
+    key = (np.floor(x / HEAT_CELL_M).astype(np.int64) * 1_000_003 + np.floor(y / HEAT_CELL_M).astype(np.int64))
+    return np.where(hit, key, -1)
+
+
+def _phantom(p: Pair) -> NDArray[np.bool_]:
+    """The log reads a surface where the twin's beam meets nothing in range (away from depth edges)."""
     with np.errstate(invalid="ignore"):
-        e = p.real.astype(np.float64) - p.twin
+        real_hit = np.isfinite(p.real) & (p.real < p.range_max) & (p.real >= p.range_min)
+    tmiss = ~p.twin_hit() & ~np.isnan(p.twin)
+    return real_hit & tmiss & _not_edge(np.where(np.isfinite(p.twin), p.twin, 1e9).astype(np.float32))
+
+
+def hot_beams(p: Pair) -> NDArray[np.bool_]:
+    """Beams in environment episodes: scans, or map cells, with more residuals beyond the gate than the twin's
+    fidelity allows.
+
+    The laser itself never reads a range far in front of or behind the surface (noise stays inside the gate,
+    mixed pixels sit at depth edges, which are left out); things the map lacks do. So a scan (smoke around
+    the robot, people beside it) or a map cell where the twin's beam ended (glass, a moved object) whose
+    count of such residuals exceeds ``fidelity.rate`` times its beams with Poisson tail probability below
+    :data:`HOT_P` is a hotspot, and every beam of it, dropouts included, is the environment's, not the
+    laser's."""
+    from scipy.stats import poisson
+
+    phantom = _phantom(p)
+    use = (p.usable() & _not_edge(p.twin)) | phantom
+    with np.errstate(invalid="ignore"):
+        far = phantom | (use & (np.abs(p.real.astype(np.float64) - p.twin) > GATE_M))
+    floor = p.fidelity.rate
+
+    def hot(observed: NDArray[np.float64], beams: NDArray[np.float64]) -> NDArray[np.bool_]:
+        expect = np.maximum(floor * beams, 1e-9)
+        return (observed >= 5) & (poisson.sf(observed - 1, expect) < HOT_P)
+
+    hot_scan = hot(far.sum(1).astype(float), use.sum(1).astype(float))
+    cells = _twin_cells(p)
+    m = use & (cells >= 0)
+    uniq, idx = np.unique(cells[m], return_inverse=True)
+    hot_cell = hot(np.bincount(idx, weights=far[m].astype(float), minlength=uniq.size),
+                   np.bincount(idx, minlength=uniq.size).astype(float))
+    out = np.zeros(p.real.shape, dtype=bool)
+    out |= hot_scan[:, None]
+    hc = np.zeros(p.real.shape, dtype=bool)
+    hc[m] = hot_cell[idx]
+    # a hot cell's dropouts too (beams into glass with nothing behind it)
+    th = p.twin_hit() & (cells >= 0)
+    pos = np.searchsorted(uniq, cells[th])
+    pos = np.clip(pos, 0, max(uniq.size - 1, 0))
+    hc[th] = (uniq.size > 0) & (uniq[pos] == cells[th]) & hot_cell[pos] if uniq.size else False
+    return out | hc
+
+
+def environment_statistics(p: Pair, seed: int, hot: NDArray[np.bool_] | None = None
+                           ) -> tuple[list[Statistic], Heatmap]:
+    phantom = _phantom(p)
+    usable = (p.usable() & _not_edge(p.twin)) | phantom
+    with np.errstate(invalid="ignore"):
+        e = np.where(phantom, -np.inf, p.real.astype(np.float64) - p.twin)
     short = usable & (e < -GATE_M)
     long_ = usable & (e > GATE_M)
+    if hot is not None:  # beams swallowed at a hotspot: the beam went into something the map lacks
+        lost = hot & p.twin_hit() & ~np.isfinite(p.real)
+        long_ = long_ | lost
+        usable = usable | lost
     n_use = usable.sum(1).astype(float)
     s_cnt, l_cnt = short.sum(1).astype(float), long_.sum(1).astype(float)
     out = [
@@ -75,7 +141,7 @@ def environment_statistics(p: Pair, seed: int) -> tuple[list[Statistic], Heatmap
     # heat map: unexpected obstacles where the log's beam ended, missing surfaces where the twin's did
     a = p.laser_poses[:, 2:3] + p.angles[None, :]
     ca, sa = np.cos(a), np.sin(a)
-    tr = np.where(usable, p.twin, np.nan)
+    tr = np.where(usable, np.where(np.isfinite(p.twin), p.twin, np.nan), np.nan)
     rr = np.where(short, p.real, np.nan)
     tx, ty = p.laser_poses[:, 0:1] + tr * ca, p.laser_poses[:, 1:2] + tr * sa
     rx, ry = p.laser_poses[:, 0:1] + rr * ca, p.laser_poses[:, 1:2] + rr * sa

@@ -72,9 +72,14 @@ def _design(p: Pair, k: int, use: NDArray[np.bool_]) -> tuple[NDArray[np.float64
     return X, e
 
 
-def laser_statistics(p: Pair, seed: int) -> tuple[list[Statistic], LaserDetail]:
+def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = None
+                     ) -> tuple[list[Statistic], LaserDetail]:
+    """``exclude``: beams left out (those aimed at environment hotspots)."""
     usable = p.usable()
     twin_hit = p.twin_hit()
+    if exclude is not None:
+        usable = usable & ~exclude
+        twin_hit = twin_hit & ~exclude
     n = p.scans
     fid = p.fidelity
     # --- the joint fit, from per-scan normal equations --------------------------------------------
@@ -112,9 +117,11 @@ def laser_statistics(p: Pair, seed: int) -> tuple[list[Statistic], LaserDetail]:
     sq_sum = sq.sum(1)
 
     # per-scan tallies for the rates
-    nr_real = (~np.isfinite(p.real) | (p.real >= p.range_max)).sum(1).astype(np.float64)
-    nr_twin = (~np.isfinite(p.twin) | (p.twin >= p.range_max)).sum(1).astype(np.float64)
-    beams = float(p.real.shape[1])
+    keep = np.ones(p.real.shape, dtype=bool) if exclude is None else ~exclude
+    with np.errstate(invalid="ignore"):
+        nr_real = (keep & (~np.isfinite(p.real) | (p.real >= p.range_max))).sum(1).astype(np.float64)
+        nr_twin = (keep & (~np.isfinite(p.twin) | (p.twin >= p.range_max))).sum(1).astype(np.float64)
+    kept = keep.sum(1).astype(np.float64)
     lost = twin_hit & ~np.isfinite(p.real)
     hits = twin_hit.sum(1).astype(np.float64)
     inc = np.degrees(np.arccos(np.clip(p.cos_incidence, 0.0, 1.0)))
@@ -165,8 +172,7 @@ def laser_statistics(p: Pair, seed: int) -> tuple[list[Statistic], LaserDetail]:
                        lambda idx: (float(math.sqrt(sq_sum[idx].sum() / max(cnt[idx].sum(), 1.0))), 0.0),
                        fid.noise_m, seed))
     out.append(measure("laser", "no-return rate", "1", n,
-                       lambda idx: (float(nr_real[idx].sum() / (beams * idx.size)),
-                                    float(nr_twin[idx].sum() / (beams * idx.size))), fid.rate, seed))
+                       ratio2(nr_real, nr_twin, kept), fid.rate, seed))
     out.append(measure("laser", "dropout rate", "1", n, ratio(lost.sum(1).astype(float), hits), fid.rate, seed))
     out.append(measure("laser", "grazing dropout excess", "1", n,
                        lambda idx: (float(g_lost[idx].sum() / max(g_all[idx].sum(), 1.0)

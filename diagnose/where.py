@@ -24,7 +24,7 @@ from smokenav.datasets.sim.simulate import SimLog, to_log
 from smokenav.datasets.sim.world import World
 
 from .compare import Statistic
-from .environment import Heatmap, environment_statistics
+from .environment import Heatmap, environment_statistics, hot_beams
 from .laser import LaserDetail, laser_statistics
 from .odometry import OdometryDetail, odometry_statistics
 from .pairing import Pair, pair
@@ -82,7 +82,8 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
         ctwin, _ = build_twin(log, world, shifted(path, comp), seed=seed)
         lp = pair(log, ctwin, world, shifted(path, comp))
     say("laser")
-    l_stats, l_detail = laser_statistics(lp, seed)
+    hot = hot_beams(lp)
+    l_stats, l_detail = laser_statistics(lp, seed, hot)
     mount_stats = [s for s in l_stats if s.name.startswith("mount ")]
     mount_fix = None
     if any(s.significant for s in mount_stats):
@@ -92,8 +93,9 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
         cpath = shifted(path, comp)
         mtwin, _ = build_twin(log, world, cpath, seed=seed, mount=mount_fix)
         lp = pair(log, mtwin, world, cpath)
+        hot = hot_beams(lp)
     say("environment")
-    e_stats, heat = environment_statistics(lp, seed)
+    e_stats, heat = environment_statistics(lp, seed, hot)
     say("odometry")
     odo_r, ok_r, _ = log.odometry_at_scans()
     odo_t, ok_t, _ = tlog.odometry_at_scans()
