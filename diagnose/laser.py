@@ -72,9 +72,45 @@ def _design(p: Pair, k: int, use: NDArray[np.bool_]) -> tuple[NDArray[np.float64
     return X, e
 
 
-def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = None
+def robust_fit(p: Pair, gate_m: float = 1.0, iterations: int = 6, max_rows: int = 300_000) -> NDArray[np.float64]:
+    """The joint fit by iteratively reweighted least squares with Tukey's biweight (c = 4.685 robust sigmas),
+    over residuals up to ``gate_m``: what a mis-mounted laser does to every beam is fitted, while what the
+    environment does to some (smoke, people, glass) is weighed out. For compensating before the statistics."""
+    with np.errstate(invalid="ignore"):
+        res = p.real.astype(np.float64) - p.twin
+        m = p.usable() & (np.abs(res) < gate_m) & (p.cos_incidence > MIN_COS_FIT)
+    total = int(m.sum())
+    step = max(1, total // max_rows)
+    Xs, es = [], []
+    seen = 0
+    for k in range(p.scans):
+        if not m[k].any():
+            continue
+        X, e = _design(p, k, m[k])
+        sel = (np.arange(e.size) + seen) % step == 0
+        seen += e.size
+        Xs.append(X[sel])
+        es.append(e[sel])
+    if not Xs:
+        return np.zeros(NP)
+    X, e = np.concatenate(Xs), np.concatenate(es)
+    w = np.ones(e.size)
+    beta = np.zeros(NP)
+    for _ in range(iterations):
+        Xw = X * w[:, None]
+        beta = np.linalg.solve(X.T @ Xw + np.eye(NP) * 1e-9, Xw.T @ e)
+        r = e - X @ beta
+        sigma = max(1.4826 * float(np.median(np.abs(r))), 1e-4)
+        u = r / (4.685 * sigma)
+        w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+    return beta
+
+
+def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = None,
+                     mount_prior: tuple[float, float, float] = (0.0, 0.0, 0.0)
                      ) -> tuple[list[Statistic], LaserDetail]:
-    """``exclude``: beams left out (those aimed at environment hotspots)."""
+    """``exclude``: beams left out (those aimed at environment hotspots); ``mount_prior``: a mount error the
+    pair's twin was already compensated for (added to the fitted mount statistics)."""
     usable = p.usable()
     twin_hit = p.twin_hit()
     if exclude is not None:
@@ -161,9 +197,11 @@ def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = Non
     tols = (fid.range_m, fid.range_m / max(med_r, 1.0), fid.range_m, fid.range_m, fid.range_m / max(med_r, 1.0))
     rh, th_ = p.real[usable], p.twin[usable]
     step = max(1, rh.size // 20000)
+    prior = (0.0, 0.0, *mount_prior, 0.0, 0.0)
     for j, (nm, un, tol) in enumerate(zip(names, units, tols, strict=True)):
         dist = (rh[::step], th_[::step]) if j == 0 else (None, None)
-        out.append(measure("laser", nm, un, n, lambda idx, j=j: (float(solve(idx)[j]), 0.0), tol, seed, *dist))
+        out.append(measure("laser", nm, un, n, lambda idx, j=j: (float(solve(idx)[j]) + prior[j], 0.0), tol, seed,
+                           *dist))
     if p.time_increment > 0:
         out.append(measure("timing", "sweep skew", "1", n, lambda idx: (float(solve(idx)[6]), 0.0), TOL_SKEW, seed))
     resid_s = fitted[core]
@@ -193,7 +231,8 @@ def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = Non
         m = twin_hit & (inc >= lo) & (inc < hi)
         if m.sum() >= 50:
             drop_bins.append((lo, min(hi, 90.0), float((lost & m).sum() / m.sum()), 0.0, int(m.sum())))
+    fit = tuple(float(x) + prior[j] for j, x in enumerate(beta))
     detail = LaserDetail(sub, rh[::step].astype(np.float32), th_[::step].astype(np.float32), tuple(sig_bins),
-                         tuple(drop_bins), tuple(float(x) for x in beta))  # type: ignore[arg-type]
+                         tuple(drop_bins), fit)  # type: ignore[arg-type]
     return out, detail
 

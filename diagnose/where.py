@@ -11,6 +11,7 @@ built from the scans' stamps.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -25,12 +26,13 @@ from smokenav.datasets.sim.world import World
 
 from .compare import Statistic
 from .environment import Heatmap, environment_statistics, hot_beams
-from .laser import LaserDetail, laser_statistics
+from .laser import LaserDetail, laser_statistics, robust_fit
 from .odometry import OdometryDetail, odometry_statistics
 from .pairing import Pair, pair
 from .timing import TimingDetail, timing_statistics
 from .twin import TwinCoverage, build_twin
 
+MOUNT_LEVER_M = 2.0  # a yaw error is compensated when it moves a point this far by more than the fidelity
 STAGES = ("odometry", "timing", "laser", "environment")
 Progress = Callable[[str], None]
 
@@ -82,18 +84,21 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
         ctwin, _ = build_twin(log, world, shifted(path, comp), seed=seed)
         lp = pair(log, ctwin, world, shifted(path, comp))
     say("laser")
-    hot = hot_beams(lp)
-    l_stats, l_detail = laser_statistics(lp, seed, hot)
-    mount_stats = [s for s in l_stats if s.name.startswith("mount ")]
+    # a mis-mounted laser disturbs every beam: fit it robustly first and compensate, so that its far
+    # residuals are not taken for the environment
+    dx, dy, dyaw = (float(v) for v in robust_fit(lp)[2:5])
+    fid = lp.fidelity
     mount_fix = None
-    if any(s.significant for s in mount_stats):
-        dx, dy, dyaw = l_detail.fit[2:5]
+    prior = (0.0, 0.0, 0.0)
+    if math.hypot(dx, dy) > fid.range_m or abs(dyaw) * MOUNT_LEVER_M > fid.range_m:
         mount_fix = log.laser_mount.compose(Pose2D(dx, dy, dyaw))
+        prior = (dx, dy, dyaw)
         say("twin (mount-compensated)")
         cpath = shifted(path, comp)
         mtwin, _ = build_twin(log, world, cpath, seed=seed, mount=mount_fix)
         lp = pair(log, mtwin, world, cpath)
-        hot = hot_beams(lp)
+    hot = hot_beams(lp)
+    l_stats, l_detail = laser_statistics(lp, seed, hot, prior)
     say("environment")
     e_stats, heat = environment_statistics(lp, seed, hot)
     say("odometry")

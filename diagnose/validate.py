@@ -1,0 +1,155 @@
+"""Validation of "where" on logs whose effect is withheld from the diagnoser.
+
+``python -m smokenav.diagnose.validate [--trials N] [--seed S] [--world-model segments|grid]`` draws N trials:
+a world (the study's and generated ``gen-KIND-SEED`` worlds), a laser geometry, one catalogue effect with a
+magnitude drawn from its typical real range (or none), and a seed. Each is simulated with the effect, and
+diagnosed against a twin built from the same world and true path, without being told the effect. It prints
+the confusion of the effect's stage against the stage ranked first, and the false alarms on effect-free logs.
+
+With ``--world-model grid`` the twin's world is the ground-truth map at 0.05 m (a map_server map is all a
+user may have), so the tolerances are the grid's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from smokenav.datasets.sim.effects import parse_effect
+from smokenav.datasets.sim.generate import KINDS
+from smokenav.datasets.sim.gridworld import GridWorld
+from smokenav.datasets.sim.robot import DriveParams, drive
+from smokenav.datasets.sim.sensors import LASER_MODELS, RobotSensors
+from smokenav.datasets.sim.simulate import SimConfig, simulate, to_log
+from smokenav.datasets.sim.world import SmokeZone
+from smokenav.datasets.sim.worlds import scenario
+
+from .where import where
+
+# effect name -> the stage a diagnosis should name
+EFFECT_STAGE = {
+    "odom-systematic": "odometry", "odom-random": "odometry",
+    "latency": "timing", "motion-distortion": "timing",
+    "range-bias": "laser", "range-noise": "laser", "mixed-pixels": "laser", "dropout": "laser",
+    "mount-offset": "laser",
+    "smoke": "environment", "glass": "environment",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Case:
+    name: str
+    world: str
+    trial: str | None
+    laser: str
+    effect: str  # "" for none
+    stage: str  # "" for none
+    seed: int
+
+
+def _sign(rng: np.random.Generator) -> float:
+    return 1.0 if rng.random() < 0.5 else -1.0
+
+
+def draw_effect(rng: np.random.Generator, name: str) -> str:
+    u = lambda a, b: float(rng.uniform(a, b))  # noqa: E731
+    if name == "odom-systematic":
+        return f"odom-systematic:Ed={1 + _sign(rng) * u(0.002, 0.01):.4f},Eb={1 + _sign(rng) * u(0.0, 0.03):.4f}"
+    if name == "odom-random":
+        k = u(0.3, 2.0)
+        return f"odom-random:a1={0.02 * k:.4f},a2={0.005 * k:.4f},a3={0.005 * k:.4f},a4={0.005 * k:.4f}"
+    if name == "latency":
+        return f"latency:s={u(0.03, 0.3):.3f}"
+    if name == "range-bias":
+        return f"range-bias:bias={_sign(rng) * u(0.01, 0.03):.4f},scale={1 + _sign(rng) * u(0.0, 0.01):.4f}"
+    if name == "range-noise":
+        return f"range-noise:sigma0={u(0.005, 0.03):.4f},sigma1={u(0.0, 0.01):.4f}"
+    if name == "mixed-pixels":
+        return f"mixed-pixels:p={u(0.2, 0.8):.3f}"
+    if name == "dropout":
+        return f"dropout:p={u(0.001, 0.01):.4f},p_grazing={u(0.5, 1.0):.3f}"
+    if name == "mount-offset":
+        return (f"mount-offset:x={_sign(rng) * u(0.005, 0.03):.4f},y={_sign(rng) * u(0.0, 0.03):.4f},"
+                f"yaw={_sign(rng) * u(0.005, 0.03):.4f}")
+    if name == "glass":
+        return f"glass:p_pass={u(0.3, 0.95):.3f}"
+    return name
+
+
+def cases(count: int, seed: int) -> Iterator[Case]:
+    rng = np.random.default_rng(seed)
+    effects = [*EFFECT_STAGE, ""]
+    worlds = [("mrl-arena", None), ("r32-arena", "clean"), ("1r5map", "1")] + [(f"gen-{k}-{seed * 100 + i}", "tour")
+                                                                             for i, k in enumerate(KINDS)]
+    for n in range(count):
+        eff = effects[n % len(effects)]
+        if eff == "glass":
+            world, trial = "glass-corridor", str(rng.choice(["1", "2"]))
+        else:
+            world, trial = worlds[int(rng.integers(len(worlds)))]
+        laser = list(LASER_MODELS)[int(rng.integers(len(LASER_MODELS)))]
+        spec = draw_effect(rng, eff) if eff else ""
+        yield Case(f"{n}:{world}/{laser}/{spec or 'none'}", world, trial, laser, spec, EFFECT_STAGE.get(eff, ""),
+                   int(rng.integers(2**31)))
+
+
+def run_case(c: Case, world_model: str, duration_s: float) -> dict[str, object]:
+    sc = scenario(c.world)
+    tr = sc.trial(c.trial)
+    motion = drive(tr.start, tr.waypoints, DriveParams(max_duration_s=duration_s))
+    zones: tuple[SmokeZone, ...] = ()
+    effects = [parse_effect(c.effect)] if c.effect else []
+    if c.effect == "smoke":
+        rng = np.random.default_rng(c.seed)
+        zs = []
+        for _ in range(int(rng.integers(1, 3))):
+            cx, cy = motion.poses[int(rng.integers(motion.poses.shape[0])), :2]
+            w, h = rng.uniform(2.0, 5.0, size=2)
+            zs.append(SmokeZone(cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2,
+                                extinction=float(math.exp(rng.uniform(math.log(0.3), math.log(4.0)))),
+                                t_on=0.0, rise_s=float(rng.uniform(0.0, 20.0))))
+        zones = tuple(zs)
+    sensors = replace(RobotSensors(sonar=None), laser=LASER_MODELS[c.laser])
+    sim = simulate(sc.world, motion, zones, SimConfig(sensors, tuple(effects), c.seed))
+    log = to_log(sim)
+    twin_world = GridWorld(c.world, sc.world.ground_truth_map(0.05)) if world_model == "grid" else sc.world
+    r = where(log, twin_world, sim.truth, seed=0)
+    ranked = r.stage_scores()
+    significant = [s for s, _, sig in ranked if sig]
+    top = significant[0] if significant else ""
+    return {"case": c.name, "stage": c.stage, "named": top, "significant": significant,
+            "scores": {s: round(v, 2) for s, v, _ in ranked}, "ok": top == c.stage}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m smokenav.diagnose.validate", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--trials", type=int, default=36)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--world-model", choices=("segments", "grid"), default="segments")
+    ap.add_argument("--duration", type=float, default=120.0, help="seconds of each route (default 120)")
+    ap.add_argument("--json", action="store_true", help="one JSON line per case")
+    args = ap.parse_args(argv)
+    rows = []
+    for c in cases(args.trials, args.seed):
+        row = run_case(c, args.world_model, args.duration)
+        rows.append(row)
+        print(json.dumps(row) if args.json else f"{'ok ' if row['ok'] else 'BAD'} {row['case']}: expected "
+              f"{row['stage'] or 'none'}, named {row['named'] or 'none'} {row['scores']}", flush=True)
+    stages = ["odometry", "timing", "laser", "environment", ""]
+    print("\nexpected \\ named: " + "  ".join(s or "none" for s in stages))
+    for e in stages:
+        counts = [sum(1 for r in rows if r["stage"] == e and r["named"] == n) for n in stages]
+        print(f"{e or 'none':>12}: " + "  ".join(f"{c:>4}" for c in counts))
+    ok = sum(1 for r in rows if r["ok"])
+    print(f"right: {ok}/{len(rows)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
