@@ -14,15 +14,15 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-
 from smokenav.algorithms.params import base_params
 from smokenav.algorithms.plugins import default_registry
 from smokenav.algorithms.runner import RunResult, Stage, run_mapper
+from smokenav.metrics.trajectory import ate, match_stamps
+
 from smokenav.core.geometry import se2_compose
 from smokenav.core.grid import OccupancyGrid
 from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
-from smokenav.metrics.trajectory import ate, match_stamps
 
 WINDOW_S = 10.0
 OPEN_M = 0.05
@@ -46,7 +46,7 @@ class MapperGap:
         return self.log - self.twin
 
     def as_dict(self) -> dict[str, object]:
-        f = lambda v: None if v is None or not math.isfinite(v) else float(v)  # noqa: E731
+        f = lambda v: None if v is None or not math.isfinite(v) else float(v)
         return {"metric": self.metric, "log": f(self.log), "twin": f(self.twin), "gap": f(self.gap),
                 "opens_at_s": self.opens_at_s, "all_log": {k: f(v) for k, v in self.metrics_log.items()},
                 "all_twin": {k: f(v) for k, v in self.metrics_twin.items()}, "error": self.error}
@@ -108,7 +108,7 @@ def mapper_gaps(mappers: Sequence[str], log: Log, twin: Log, truth: Trajectory2D
         try:
             rl = (runs or {}).get(name) or run(log, name, seed)
             rt = run(twin, name, seed)
-        except Exception as exc:  # a broken plugin is reported, not fatal
+        except Exception as exc:  # noqa: BLE001 - a broken plugin is reported, not fatal
             out.append(MapperGap(name, "", math.nan, math.nan, {}, {}, np.zeros(0), np.zeros(0), None,
                                  f"{type(exc).__name__}: {exc}"))
             continue

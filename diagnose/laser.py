@@ -21,6 +21,7 @@ glass, smoke): :mod:`.environment` takes them.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -176,7 +177,7 @@ def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = Non
 
         def mixed_of(r: NDArray[np.float32]) -> NDArray[np.bool_]:
             a, b = r[:, :-1], r[:, 1:]
-            between = lambda x: np.isfinite(x) & (x > lo_side + margin) & (x < hi_side - margin)  # noqa: E731
+            between = lambda x: np.isfinite(x) & (x > lo_side + margin) & (x < hi_side - margin)
             return edge & (between(a) | between(b))
 
         mix_real = mixed_of(p.real).sum(1).astype(float)
@@ -221,13 +222,13 @@ def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = Non
 
     # --- figure data ---------------------------------------------------------------------------------
     sig_bins = []
-    for lo, hi in zip(RANGE_BINS[:-1], RANGE_BINS[1:], strict=True):
+    for lo, hi in itertools.pairwise(RANGE_BINS):
         m = core & (p.twin >= lo) & (p.twin < hi)
         if m.sum() >= 50:
             v = fitted[m]
             sig_bins.append((lo, hi, float(1.4826 * np.median(np.abs(v - np.median(v)))), int(m.sum())))
     drop_bins = []
-    for lo, hi in zip(INCIDENCE_BINS_DEG[:-1], INCIDENCE_BINS_DEG[1:], strict=True):
+    for lo, hi in itertools.pairwise(INCIDENCE_BINS_DEG):
         m = twin_hit & (inc >= lo) & (inc < hi)
         if m.sum() >= 50:
             drop_bins.append((lo, min(hi, 90.0), float((lost & m).sum() / m.sum()), 0.0, int(m.sum())))

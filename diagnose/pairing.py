@@ -10,14 +10,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from smokenav.datasets.sim.gridworld import GridWorld
+from smokenav.datasets.sim.simulate import SimLog
+from smokenav.datasets.sim.world import World
 
 from smokenav.core.errors import UsageError
 from smokenav.core.geometry import se2_compose
 from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
-from smokenav.datasets.sim.gridworld import GridWorld
-from smokenav.datasets.sim.simulate import SimLog
-from smokenav.datasets.sim.world import World
 
 
 @dataclass(frozen=True, eq=False)

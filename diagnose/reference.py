@@ -20,19 +20,19 @@ from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
-
 from smokenav.algorithms.beams import BeamProjector
 from smokenav.algorithms.kernels import GridMap, UpdateModel
 from smokenav.algorithms.runner import RunResult
+from smokenav.datasets.sim.gridworld import GridWorld
+from smokenav.datasets.sim.world import World
+from smokenav.datasets.sim.worlds import scenario
+from smokenav.metrics.trajectory import ate
+
 from smokenav.core.errors import UsageError
 from smokenav.core.geometry import Pose2D, se2_compose
 from smokenav.core.grid import OccupancyGrid
 from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
-from smokenav.datasets.sim.gridworld import GridWorld
-from smokenav.datasets.sim.world import World
-from smokenav.datasets.sim.worlds import scenario
-from smokenav.metrics.trajectory import ate
 
 from .gap import run
 
@@ -91,7 +91,7 @@ def estimate(log: Log, candidates: Sequence[str], seed: int, say: Callable[[str]
         say(f"estimate: {name} on the log")
         try:
             runs[name] = run(log, name, seed)
-        except Exception as exc:  # a mapper that fails is reported and skipped
+        except Exception as exc:  # noqa: BLE001 - a mapper that fails is reported and skipped
             errors.append(f"{name}: {type(exc).__name__}: {exc}")
             continue
         score[name] = consistency(log, runs[name])
@@ -123,7 +123,7 @@ def map_from_path(log: Log, path: Trajectory2D, resolution: float = 0.05) -> Occ
     return gm.to_occupancy()
 
 
-def _track(path: Trajectory2D):  # noqa: ANN202 - a PoseTrack
+def _track(path: Trajectory2D):
     from smokenav.core.tracks import PoseTrack
 
     return PoseTrack(path.stamps_ns, path.poses, path.frame_id)

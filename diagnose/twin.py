@@ -13,17 +13,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from smokenav.core.errors import UsageError
-from smokenav.core.geometry import Pose2D
-from smokenav.core.log import Log
-from smokenav.core.trajectory import Trajectory2D
 from smokenav.datasets.sim.effects import Effect
 from smokenav.datasets.sim.gridworld import GridWorld
 from smokenav.datasets.sim.robot import motion_from_poses
 from smokenav.datasets.sim.sensors import LaserParams, RobotSensors, SonarParams
 from smokenav.datasets.sim.simulate import Schedule, SimConfig, SimLog, simulate
 from smokenav.datasets.sim.world import World
+
+from smokenav.core.errors import UsageError
+from smokenav.core.geometry import Pose2D
+from smokenav.core.log import Log
+from smokenav.core.trajectory import Trajectory2D
 
 NS = 1_000_000_000
 

@@ -20,7 +20,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
-
 from smokenav.datasets.sim.effects import parse_effect
 from smokenav.datasets.sim.generate import KINDS
 from smokenav.datasets.sim.gridworld import GridWorld
@@ -58,7 +57,7 @@ def _sign(rng: np.random.Generator) -> float:
 
 
 def draw_effect(rng: np.random.Generator, name: str) -> str:
-    u = lambda a, b: float(rng.uniform(a, b))  # noqa: E731
+    u = lambda a, b: float(rng.uniform(a, b))
     if name == "odom-systematic":
         return f"odom-systematic:Ed={1 + _sign(rng) * u(0.002, 0.01):.4f},Eb={1 + _sign(rng) * u(0.0, 0.03):.4f}"
     if name == "odom-random":
@@ -85,14 +84,15 @@ def draw_effect(rng: np.random.Generator, name: str) -> str:
 def cases(count: int, seed: int) -> Iterator[Case]:
     rng = np.random.default_rng(seed)
     effects = [*EFFECT_STAGE, ""]
-    worlds = [("mrl-arena", None), ("r32-arena", "clean"), ("1r5map", "1")] + [(f"gen-{k}-{seed * 100 + i}", "tour")
-                                                                             for i, k in enumerate(KINDS)]
+    study = [("mrl-arena", None), ("r32-arena", "clean"), ("1r5map", "1")]
     for n in range(count):
         eff = effects[n % len(effects)]
         if eff == "glass":
             world, trial = "glass-corridor", str(rng.choice(["1", "2"]))
-        else:
-            world, trial = worlds[int(rng.integers(len(worlds)))]
+        elif rng.random() < 0.25:
+            world, trial = study[int(rng.integers(len(study)))]
+        else:  # a generated world of its own for every case
+            world, trial = f"gen-{KINDS[int(rng.integers(len(KINDS)))]}-{int(rng.integers(10_000))}", "tour"
         laser = list(LASER_MODELS)[int(rng.integers(len(LASER_MODELS)))]
         spec = draw_effect(rng, eff) if eff else ""
         yield Case(f"{n}:{world}/{laser}/{spec or 'none'}", world, trial, laser, spec, EFFECT_STAGE.get(eff, ""),

@@ -16,13 +16,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from smokenav.datasets.sim.gridworld import GridWorld
+from smokenav.datasets.sim.simulate import SimLog, to_log
+from smokenav.datasets.sim.world import World
 
 from smokenav.core.geometry import Pose2D
 from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
-from smokenav.datasets.sim.gridworld import GridWorld
-from smokenav.datasets.sim.simulate import SimLog, to_log
-from smokenav.datasets.sim.world import World
 
 from .compare import Statistic
 from .environment import Heatmap, environment_statistics, hot_beams
@@ -62,7 +62,7 @@ class Where:
 
 def shifted(path: Trajectory2D, lag_s: float) -> Trajectory2D:
     """The path as scans stamped ``lag_s`` late see it: the pose at stamp t is the path's at t - lag."""
-    return Trajectory2D(path.stamps_ns + int(round(lag_s * 1e9)), path.poses, path.frame_id)
+    return Trajectory2D(path.stamps_ns + round(lag_s * 1e9), path.poses, path.frame_id)
 
 
 def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,

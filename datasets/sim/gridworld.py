@@ -59,8 +59,8 @@ def _traverse(ox, oy, ang, occ, x0, y0, res, max_range):  # pragma: no cover - c
             continue
         px = gx + dx * (t0 + 1e-9)
         py = gy + dy * (t0 + 1e-9)
-        cx = min(max(int(math.floor(px)), 0), w - 1)
-        cy = min(max(int(math.floor(py)), 0), h - 1)
+        cx = min(max(int(math.floor(px)), 0), w - 1)  # noqa: RUF046 - numba
+        cy = min(max(int(math.floor(py)), 0), h - 1)  # noqa: RUF046 - numba
         sx = 1 if dx > 0 else -1
         sy = 1 if dy > 0 else -1
         tdx = abs(1.0 / dx) if abs(dx) > 1e-15 else np.inf

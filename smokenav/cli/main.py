@@ -15,7 +15,7 @@ from typing import TextIO
 from smokenav import __version__
 from smokenav.core.errors import LogWarning, SmokenavError, UsageError
 
-from . import (bench_cmd, datasets_cmd, filter_cmd, graph_cmd, log_cmd, plugins_cmd, run_cmd, score_cmd,
+from . import (bench_cmd, datasets_cmd, diagnose_cmd, filter_cmd, graph_cmd, log_cmd, plugins_cmd, run_cmd, score_cmd,
                simulate_cmd)
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     plugins_cmd.register(sub)
     bench_cmd.register(sub)
     graph_cmd.register(sub)
+    diagnose_cmd.register(sub)
     return parser
 
 

@@ -1,0 +1,119 @@
+"""``smokenav diagnose``: a log against its simulated twin, from inputs to ``diagnosis.json``.
+
+The JSON object (``DIR/diagnosis.json``, and one line on stdout with ``--json``) is schema
+``smokenav.diagnosis`` version :data:`SCHEMA_VERSION`; ``docs/diagnosis-schema.md`` documents every key.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from smokenav.datasets.sim.gridworld import GridWorld
+from smokenav.datasets.sim.simulate import to_log
+
+from smokenav.core.log import Log
+
+from .gap import MapperGap, mapper_gaps
+from .reference import CANDIDATES, Reference, resolve
+from .verdict import verdict
+from .where import Where, where
+
+SCHEMA = "smokenav.diagnosis"
+SCHEMA_VERSION = 1
+DEFAULT_MAPPERS = ("gmapping", "karto")
+
+
+@dataclass(frozen=True, eq=False)
+class Diagnosis:
+    log: Log
+    reference: Reference
+    where: Where
+    gaps: tuple[MapperGap, ...]
+    verdict: tuple[str, ...]
+    seed: int
+
+    def as_dict(self) -> dict[str, Any]:
+        w = self.where
+        ranked = w.stage_scores()
+        stages = []
+        for name, score, sig in ranked:
+            ss = sorted((s for s in w.statistics if s.stage == name), key=lambda s: -s.score)
+            stages.append({"name": name, "significant": sig, "score": _f(score),
+                           "statistics": [s.as_dict() for s in ss]})
+        ref = self.reference
+        est = ref.estimate
+        g = self.log.geometry
+        fid = w.pair.fidelity
+        mc = w.mount_compensated
+        return {
+            "schema": SCHEMA, "version": SCHEMA_VERSION,
+            "log": {"path": str(self.log.path) if self.log.path else None, "sha256": self.log.sha256,
+                    "format": self.log.format, "scans": len(self.log), "duration_s": _f(self.log.duration_s),
+                    "laser": {"beams": g.beams, "angle_min": g.angle_min, "angle_increment": g.angle_increment,
+                              "range_min": g.range_min, "range_max": g.range_max,
+                              "time_increment": g.time_increment},
+                    "no_return": self.log.no_return.convention},
+            "reference": {
+                "world": ref.world_source, "path": ref.path_source,
+                "world_kind": "grid" if isinstance(ref.world, GridWorld) else "segments",
+                "estimate": None if est is None else {
+                    "mapper": est.mapper, "consistency": {k: _f(v) for k, v in est.consistency.items()},
+                    "disagreement_m": _f(est.disagreement_m)}},
+            "twin": {"scans": w.coverage.scans, "scans_outside_path": w.coverage.scans_outside,
+                     "lag_compensated_s": _f(w.lag_compensated_s),
+                     "mount_compensated": None if mc is None else [mc.x, mc.y, mc.theta],
+                     "fidelity": {"range_m": fid.range_m, "noise_m": fid.noise_m, "rate": fid.rate,
+                                  "edge_rate": fid.edge_rate}},
+            "stages": stages,
+            "gap": {m.mapper: m.as_dict() for m in self.gaps},
+            "environment_hotspots": w.heatmap.hotspots(),
+            "verdict": list(self.verdict),
+            "seed": self.seed,
+        }
+
+
+def _f(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _relations_along(path: Any, rel: Any) -> Any:
+    """The relations of ``rel``'s stamp pairs as ``path`` (the twin's truth) has them."""
+    from smokenav.datasets.relations import Relations
+
+    from smokenav.core.geometry import se2_between
+    from smokenav.core.tracks import PoseTrack
+
+    tr = PoseTrack(path.stamps_ns, path.poses, "map")
+    a, ok1, _ = tr.interpolate(rel.t1_ns)
+    b, ok2, _ = tr.interpolate(rel.t2_ns)
+    ok = ok1 & ok2
+    return Relations(rel.t1_ns[ok], rel.t2_ns[ok], se2_between(a[ok], b[ok]))
+
+
+def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None, truth: Path | None = None,
+             mappers: Sequence[str] = DEFAULT_MAPPERS, relations: Path | None = None, seed: int = 0,
+             progress: Callable[[str], None] | None = None) -> Diagnosis:
+    say = progress or (lambda _s: None)
+    rel = None
+    if relations is not None:
+        from smokenav.datasets.relations import read_relations
+
+        rel = read_relations(relations)  # read first: a bad file fails before the long work
+    ref = resolve(log, world=world, map_yaml=map_yaml, truth=truth,
+                  candidates=tuple(dict.fromkeys((*mappers, *CANDIDATES))), seed=seed, say=say)
+    w = where(log, ref.world, ref.path, seed=seed, progress=say)
+    twin_log = to_log(w.twin)
+    twin_rel = None
+    if rel is not None:
+        twin_rel = _relations_along(w.twin.truth, rel)
+    truth_traj = None if ref.path_source.startswith("estimate:") else ref.path
+    runs = ref.estimate.runs if ref.estimate is not None else None
+    gaps = mapper_gaps(mappers, log, twin_log, truth_traj if truth_traj is not None else ref.path, w.twin.truth,
+                       ref.world_map, w.twin.world.ground_truth_map() if isinstance(w.twin.world, GridWorld)
+                       else w.twin.world.ground_truth_map(0.05), rel, twin_rel, seed, runs, say)
+    ranked = w.stage_scores()
+    return Diagnosis(log, ref, w, tuple(gaps), tuple(verdict(w.statistics, ranked)), seed)

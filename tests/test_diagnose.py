@@ -1,0 +1,187 @@
+"""Sim-to-real diagnosis: the twin is faithful, "where" names the stage of a withheld effect, and says nothing
+of an effect-free log."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from smokenav.datasets import open_log
+from smokenav.datasets.sim.gridworld import GridWorld
+from smokenav.datasets.sim.robot import DriveParams, drive, motion_from_poses
+from smokenav.datasets.sim.sensors import LASER_MODELS, RobotSensors
+from smokenav.datasets.sim.simulate import (
+    SimConfig,
+    simulate,
+    simulate_trial,
+    to_log,
+    write_simulation,
+)
+from smokenav.datasets.sim.worlds import scenario
+from smokenav.diagnose.compare import Statistic, block_indices, measure
+from smokenav.diagnose.twin import build_twin
+from smokenav.diagnose.where import where
+
+from smokenav.core.grid import OccupancyGrid
+from smokenav.core.trajectory import Trajectory2D
+
+
+def _sim(world: str, effects: list[str], seconds: float = 40.0, laser: str = "urg-240", seed: int = 3,
+         trial: str | None = None):
+    from dataclasses import replace
+
+    sc = scenario(world)
+    tr = sc.trial(trial)
+    m = drive(tr.start, tr.waypoints, DriveParams(max_duration_s=seconds))
+    sensors = replace(RobotSensors(sonar=None), laser=LASER_MODELS[laser])
+    from smokenav.datasets.sim.effects import parse_effect
+
+    return sc, simulate(sc.world, m, tr.smoke if "smoke" in effects else (),
+                        SimConfig(sensors, tuple(parse_effect(e) for e in effects), seed))
+
+
+def test_the_twin_of_an_ideal_log_reproduces_its_ranges_within_the_grid_resolution(tmp_path) -> None:
+    """The twin built from the written PGM map and TUM truth (all a user has) matches the ideal log's ranges."""
+    sim = simulate_trial("gen-office-2", "tour", drive_params=DriveParams(max_duration_s=40.0),
+                         sensors=RobotSensors(sonar=None))
+    paths = write_simulation(sim, tmp_path / "ideal.bag")
+    log = open_log(str(paths["bag"]))
+    grid = OccupancyGrid.load(paths["map"])
+    twin, cov = build_twin(log, GridWorld("office", grid), Trajectory2D.from_tum(paths["truth"]))
+    assert cov.scans_outside == 0
+    np.testing.assert_array_equal([s.stamp_ns for s in twin.scans], log.scan_stamps_ns)
+    real = np.stack([f.scan.ranges for f in log])
+    tw = np.stack([s.ranges for s in twin.scans])
+    assert np.mean(np.isfinite(real) == np.isfinite(tw)) > 0.99
+    both = np.isfinite(real) & np.isfinite(tw)
+    err = np.abs(real[both] - tw[both])
+    res = grid.resolution
+    assert np.median(err) <= res
+    assert np.mean(err <= res) > 0.85  # the rest graze corners and depth edges a cell away
+    assert np.mean(err <= 3 * res) > 0.97
+
+
+def test_a_twin_replays_a_path_with_lateral_motion_exactly() -> None:
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.05, 0.2, 40))
+    p = np.cumsum(rng.normal(0, 0.1, (40, 3)), axis=0)
+    m = motion_from_poses(t, p, lateral=True)
+    q = m.pose_at(t[1:] - t[0] - 1e-9)
+    d = q - p[1:]
+    d[:, 2] = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    assert np.abs(d).max() < 1e-6
+    unicycle = motion_from_poses(t, p).pose_at(t[1:] - t[0] - 1e-9)
+    assert np.abs(unicycle[:, :2] - p[1:, :2]).max() > 0.05  # without lateral motion it cannot
+
+
+@pytest.mark.parametrize("world", ["mrl-arena", "gen-loop-4"])
+def test_an_effect_free_log_has_no_significant_stage(world: str) -> None:
+    sc, sim = _sim(world, [], trial="tour" if world.startswith("gen") else None)
+    r = where(to_log(sim), sc.world, sim.truth)
+    assert not any(sig for _, _, sig in r.stage_scores()), r.stage_scores()
+
+
+def test_an_effect_free_log_against_its_grid_map_has_no_significant_stage() -> None:
+    sc, sim = _sim("r32-arena", [], trial="clean", seconds=60.0)
+    r = where(to_log(sim), GridWorld("r32", sc.world.ground_truth_map(0.05)), sim.truth)
+    assert not any(sig for _, _, sig in r.stage_scores()), [s.as_dict() for s in r.statistics if s.significant]
+
+
+@pytest.mark.parametrize(("effect", "stage", "world", "laser"), [
+    ("latency:s=0.08", "timing", "mrl-arena", "urg-240"),
+    ("motion-distortion", "timing", "gen-clutter-1", "360"),
+    ("odom-systematic:Ed=1.006,Eb=1.02", "odometry", "gen-office-3", "180-512"),
+    ("odom-random", "odometry", "mrl-arena", "urg-240"),
+    ("mount-offset:x=0.02,y=-0.01,yaw=0.015", "laser", "gen-clutter-1", "utm-270"),
+    ("range-noise:sigma0=0.015,sigma1=0.002", "laser", "gen-loop-4", "180-512"),
+    ("dropout:p=0.005,p_grazing=0.9", "laser", "mrl-arena", "360"),
+    ("glass:p_pass=0.8", "environment", "glass-corridor", "urg-240"),
+    ("smoke", "environment", "r32-arena", "urg-240"),
+])
+def test_where_names_the_stage_of_a_withheld_effect(effect: str, stage: str, world: str, laser: str) -> None:
+    trial = "smoke-early" if effect == "smoke" else ("tour" if world.startswith("gen") else None)
+    sc, sim = _sim(world, [effect], laser=laser, trial=trial)
+    r = where(to_log(sim), sc.world, sim.truth)
+    ranked = r.stage_scores()
+    assert ranked[0][0] == stage and ranked[0][2], ranked
+
+
+def test_the_mount_and_the_lag_are_measured_not_just_flagged() -> None:
+    sc, sim = _sim("gen-clutter-1", ["mount-offset:x=0.02,y=-0.01,yaw=0.015", "latency:s=0.06"], trial="tour",
+                   laser="360")
+    r = where(to_log(sim), sc.world, sim.truth)
+    by = {s.name: s for s in r.statistics}
+    assert by["mount x offset"].real == pytest.approx(0.02, abs=0.004)
+    assert by["mount y offset"].real == pytest.approx(-0.01, abs=0.004)
+    assert by["mount yaw offset"].real == pytest.approx(0.015, abs=0.003)
+    assert by["scan-odometry lag"].difference == pytest.approx(0.06, abs=0.015)
+
+
+def test_block_bootstrap_is_seeded_and_covers_the_units() -> None:
+    a = block_indices(100, np.random.default_rng(1))
+    b = block_indices(100, np.random.default_rng(1))
+    np.testing.assert_array_equal(a, b)
+    assert a.size == 100 and a.min() >= 0 and a.max() < 100
+    x = np.random.default_rng(2).normal(1.0, 1.0, 400)
+    s = measure("odometry", "mean", "1", x.size, lambda i: (float(x[i].mean()), 0.0), 0.0, seed=0)
+    assert s.ci_low < 1.0 < s.ci_high  # covers the true mean
+    assert s.se == pytest.approx(1 / np.sqrt(400), rel=0.5)
+    assert s.significant
+
+
+def test_a_difference_within_the_tolerance_is_not_significant() -> None:
+    s = Statistic("laser", "x", "m", real=0.0015, twin=0.0, ci_low=0.0014, ci_high=0.0016, se=1e-5, tolerance=0.002)
+    assert s.score == 0.0 and not s.significant
+    s2 = Statistic("laser", "x", "m", real=0.01, twin=0.0, ci_low=0.0099, ci_high=0.0101, se=1e-5, tolerance=0.002)
+    assert s2.significant and np.isfinite(s2.score)
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "smokenav.cli.main", *args], capture_output=True, text=True,
+                          check=False)
+
+
+def test_cli_json_is_one_line_with_the_contract(tmp_path) -> None:
+    sim = simulate_trial("mrl-arena", None, ["latency:s=0.1"], drive_params=DriveParams(max_duration_s=30.0),
+                         sensors=RobotSensors(sonar=None))
+    bag = write_simulation(sim, tmp_path / "lat.bag")["bag"]
+    out = tmp_path / "diag"
+    p = _cli("diagnose", str(bag), "--world", "mrl-arena", "--mappers", "odometry", "-o", str(out), "--json")
+    assert p.returncode == 0, p.stderr
+    lines = [x for x in p.stdout.splitlines() if x.strip()]
+    assert len(lines) == 1
+    d = json.loads(lines[0])
+    assert d == json.loads((out / "diagnosis.json").read_text())
+    assert d["schema"] == "smokenav.diagnosis" and d["version"] == 1
+    assert next(s["name"] for s in d["stages"]) == "timing"
+    for s in d["stages"]:
+        assert set(s) >= {"name", "significant", "score"}
+        assert s["name"] in ("odometry", "timing", "laser", "environment")
+    assert d["gap"]["odometry"]["metric"] in ("ate_m", "knn_cells", "relations_m")
+    assert {"log", "twin"} <= set(d["gap"]["odometry"])
+    for f in ("report.md", "index.html", "heatmap.png", "lag.png", "distributions.png", "manifest.json"):
+        assert (out / f).is_file(), f
+    # the same inputs and seed give the same diagnosis
+    p2 = _cli("diagnose", str(bag), "--world", "mrl-arena", "--mappers", "odometry", "-o", str(tmp_path / "d2"),
+              "--json")
+    assert json.loads(p2.stdout) == d
+
+
+def test_cli_refuses_bad_inputs_before_work(tmp_path) -> None:
+    full = tmp_path / "full"
+    full.mkdir()
+    (full / "x").write_text("keep me")
+    cases = [  # usage errors exit 2; an unknown plugin exits 1, as `smokenav run` does
+        (["sim:mrl-arena", "--world", "mrl-arena", "-o", str(full)], "not empty", 2),
+        (["sim:mrl-arena", "--map", str(tmp_path / "nope.yaml"), "-o", str(tmp_path / "o1")], "nope.yaml", 2),
+        (["sim:mrl-arena", "--mappers", "no-such-mapper", "-o", str(tmp_path / "o2")], "no-such-mapper", 1),
+        (["sim:mrl-arena", "--world", "atlantis", "-o", str(tmp_path / "o3")], "atlantis", 2),
+    ]
+    for args, needle, code in cases:
+        p = _cli("diagnose", *args)
+        assert p.returncode == code, (args, p.stderr)
+        assert needle in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert (full / "x").read_text() == "keep me"
