@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -17,10 +17,10 @@ from smokenav.datasets.sim.simulate import to_log
 
 from smokenav.core.log import Log
 
-from .gap import MapperGap, mapper_gaps
+from .gap import MapperGap, mapper_gaps, run
 from .reference import CANDIDATES, Reference, resolve
 from .verdict import verdict
-from .where import Where, where
+from .where import Where, odometry_against, where
 
 SCHEMA = "smokenav.diagnosis"
 SCHEMA_VERSION = 1
@@ -111,9 +111,18 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
     if rel is not None:
         twin_rel = _relations_along(w.twin.truth, rel)
     truth_traj = None if ref.path_source.startswith("estimate:") else ref.path
+    twin_runs: dict[str, Any] = {}
     runs = ref.estimate.runs if ref.estimate is not None else None
     gaps = mapper_gaps(mappers, log, twin_log, truth_traj if truth_traj is not None else ref.path, w.twin.truth,
                        ref.world_map, w.twin.world.ground_truth_map() if isinstance(w.twin.world, GridWorld)
-                       else w.twin.world.ground_truth_map(0.05), rel, twin_rel, seed, runs, say)
+                       else w.twin.world.ground_truth_map(0.05), rel, twin_rel, seed, runs, say,
+                       prefer=("relations_m", "ate_m", "knn_cells") if truth_traj is None else
+                       ("ate_m", "relations_m", "knn_cells"), twin_runs=twin_runs)
+    if ref.estimate is not None:
+        # the reference is an estimate: give the twin's odometry the same mapper's errors (its run on the twin)
+        est_twin = twin_runs.get(ref.estimate.mapper) or run(twin_log, ref.estimate.mapper, seed)
+        o_stats, o_detail = odometry_against(log, w.twin, est_twin.output.trajectory, seed)
+        w = replace(w, statistics=tuple(s for s in w.statistics if s.stage != "odometry") + tuple(o_stats),
+                    odometry=o_detail)
     ranked = w.stage_scores()
     return Diagnosis(log, ref, w, tuple(gaps), tuple(verdict(w.statistics, ranked)), seed)

@@ -99,8 +99,12 @@ def _scores(r: RunResult, truth: Trajectory2D | None, gt_map: OccupancyGrid | No
 def mapper_gaps(mappers: Sequence[str], log: Log, twin: Log, truth: Trajectory2D | None,
                 twin_truth: Trajectory2D, gt_map: OccupancyGrid | None, twin_map: OccupancyGrid | None,
                 relations: object | None = None, twin_relations: object | None = None, seed: int = 0,
-                runs: dict[str, RunResult] | None = None, progress: object | None = None) -> list[MapperGap]:
-    """Each mapper on both logs. ``runs`` holds finished runs on the log (reused, e.g. the estimate's)."""
+                runs: dict[str, RunResult] | None = None, progress: object | None = None,
+                prefer: Sequence[str] = ("ate_m", "relations_m", "knn_cells"),
+                twin_runs: dict[str, RunResult] | None = None) -> list[MapperGap]:
+    """Each mapper on both logs. ``runs`` holds finished runs on the log (reused, e.g. the estimate's);
+    ``prefer`` orders the metrics the gap is given in (the first both runs have); the runs on the twin are
+    put into ``twin_runs`` when it is given."""
     out = []
     for name in mappers:
         if callable(progress):
@@ -108,13 +112,15 @@ def mapper_gaps(mappers: Sequence[str], log: Log, twin: Log, truth: Trajectory2D
         try:
             rl = (runs or {}).get(name) or run(log, name, seed)
             rt = run(twin, name, seed)
+            if twin_runs is not None:
+                twin_runs[name] = rt
         except Exception as exc:  # noqa: BLE001 - a broken plugin is reported, not fatal
             out.append(MapperGap(name, "", math.nan, math.nan, {}, {}, np.zeros(0), np.zeros(0), None,
                                  f"{type(exc).__name__}: {exc}"))
             continue
         ml = _scores(rl, truth, gt_map, relations)
         mt = _scores(rt, twin_truth, twin_map, twin_relations)
-        metric = next((m for m in ("ate_m", "relations_m", "knn_cells") if m in ml and m in mt), "")
+        metric = next((m for m in prefer if m in ml and m in mt), "")
         t_s = gap = np.zeros(0)
         opens = None
         if truth is not None:

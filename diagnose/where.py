@@ -65,6 +65,28 @@ def shifted(path: Trajectory2D, lag_s: float) -> Trajectory2D:
     return Trajectory2D(path.stamps_ns + round(lag_s * 1e9), path.poses, path.frame_id)
 
 
+def odometry_against(log: Log, twin: SimLog, twin_reference: Trajectory2D | None, seed: int
+                     ) -> tuple[list[Statistic], OdometryDetail | None]:
+    """Odometry of the log against the reference path, and of the twin against ``twin_reference``: the twin's
+    true path (None) when the reference is a truth, or the estimating mapper's path on the twin when the
+    reference is itself an estimate, so that both carry the same mapper's errors. Segment increments do not
+    depend on the frame, so the paths need no alignment."""
+    odo_r, ok_r, _ = log.odometry_at_scans()
+    tlog = to_log(twin)
+    odo_t, ok_t, _ = tlog.odometry_at_scans()
+    stamps = np.array([s.stamp_ns for s in twin.scans], dtype=np.int64)
+    ref = twin.truth.poses
+    ref_t = ref
+    ok_ref = np.ones(stamps.size, dtype=bool)
+    if twin_reference is not None:
+        from smokenav.core.tracks import PoseTrack
+
+        ref_t, ok_ref, _ = PoseTrack(twin_reference.stamps_ns, twin_reference.poses, "map").interpolate(stamps)
+    # the log's odometry at the twin's scans (the twin covers a subset of the log's scans)
+    idx = np.searchsorted(log.scan_stamps_ns, stamps)
+    return odometry_statistics(ref, odo_r[idx], ref_t, odo_t, ok_r[idx] & ok_t & ok_ref, seed)
+
+
 def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
           progress: Progress | None = None) -> Where:
     say = progress or (lambda _s: None)
@@ -102,11 +124,6 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
     say("environment")
     e_stats, heat = environment_statistics(lp, seed, hot)
     say("odometry")
-    odo_r, ok_r, _ = log.odometry_at_scans()
-    odo_t, ok_t, _ = tlog.odometry_at_scans()
-    ref = twin.truth.poses
-    # the log's odometry at the twin's scans (the twin covers a subset of the log's scans)
-    idx = np.searchsorted(log.scan_stamps_ns, p.stamps_ns)
-    o_stats, o_detail = odometry_statistics(ref, odo_r[idx], ref, odo_t, ok_r[idx] & ok_t, seed)
+    o_stats, o_detail = odometry_against(log, twin, None, seed)
     stats = tuple(o_stats + t_stats + l_stats + e_stats)
     return Where(stats, twin, cov, p, comp, mount_fix, l_detail, o_detail, t_detail, heat)

@@ -185,3 +185,31 @@ def test_cli_refuses_bad_inputs_before_work(tmp_path) -> None:
         assert p.returncode == code, (args, p.stderr)
         assert needle in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
     assert (full / "x").read_text() == "keep me"
+
+
+def test_grid_rays_hit_a_wall_within_a_cell() -> None:
+    """Property (Hypothesis): from anywhere in a walled grid room, any ray ends within one cell of the wall."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from smokenav.core.geometry import Pose2D
+
+    res = 0.05
+    n = 80  # a 4 m room, walls one cell thick
+    prob = np.zeros((n, n), dtype=np.float32)
+    prob[0, :] = prob[-1, :] = prob[:, 0] = prob[:, -1] = 1.0
+    gw = GridWorld("box", OccupancyGrid(prob, res, Pose2D(0.0, 0.0, 0.0)))
+
+    @settings(deadline=None)  # the first call compiles the traversal
+    @given(st.floats(0.3, 3.7), st.floats(0.3, 3.7), st.floats(-np.pi, np.pi))
+    def check(x: float, y: float, a: float) -> None:
+        d, idx, _, _ = gw.cast(np.array([[x, y]]), np.array([a]))
+        # the inner faces of the walls are at res and 4 - res
+        c, s = np.cos(a), np.sin(a)
+        tx = ((n - 1) * res - x) / c if c > 1e-9 else (res - x) / c if c < -1e-9 else np.inf
+        ty = ((n - 1) * res - y) / s if s > 1e-9 else (res - y) / s if s < -1e-9 else np.inf
+        exact = min(tx, ty)
+        assert idx[0] >= 0
+        assert exact - 1e-9 <= d[0] <= exact + res * np.sqrt(2) + 1e-9
+
+    check()
