@@ -94,6 +94,23 @@ def _relations_along(path: Any, rel: Any) -> Any:
     return Relations(rel.t1_ns[ok], rel.t2_ns[ok], se2_between(a[ok], b[ok]))
 
 
+def _with_estimate_spread(log: Log, w: Where, ref: Reference, seed: int, say: Callable[[str], None]) -> Where:
+    """Measure the log once more against the second most consistent estimate; how far each difference moves is
+    its ``spread`` (the uncertainty that estimating the ground truth adds). Odometry is left out: it is scored
+    against each estimate's own run on its twin, which only the first has."""
+    est = ref.estimate
+    assert est is not None
+    second = sorted(est.consistency, key=lambda n: -est.consistency[n])[1]
+    r = est.runs[second]
+    say(f"where, against the {second} estimate")
+    w2 = where(log, GridWorld(f"estimate-{second}", r.output.grid), r.output.trajectory, seed=seed)
+    other = {(s.stage, s.name): s for s in w2.statistics}
+    stats = tuple(replace(s, spread=abs(s.difference - other[(s.stage, s.name)].difference))
+                  if s.stage != "odometry" and (s.stage, s.name) in other
+                  and math.isfinite(other[(s.stage, s.name)].difference) else s for s in w.statistics)
+    return replace(w, statistics=stats)
+
+
 def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None, truth: Path | None = None,
              mappers: Sequence[str] = DEFAULT_MAPPERS, relations: Path | None = None, seed: int = 0,
              progress: Callable[[str], None] | None = None) -> Diagnosis:
@@ -124,5 +141,7 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
         o_stats, o_detail = odometry_against(log, w.twin, est_twin.output.trajectory, seed)
         w = replace(w, statistics=tuple(s for s in w.statistics if s.stage != "odometry") + tuple(o_stats),
                     odometry=o_detail)
+    if ref.estimate is not None and len(ref.estimate.consistency) > 1:
+        w = _with_estimate_spread(log, w, ref, seed, say)
     ranked = w.stage_scores()
     return Diagnosis(log, ref, w, tuple(gaps), tuple(verdict(w.statistics, ranked)), seed)

@@ -104,11 +104,19 @@ def _figures(d: Diagnosis, out: Path) -> list[tuple[str, str]]:
     return figs
 
 
-def write_report(d: Diagnosis, out: Path) -> dict[str, Path]:
-    """Write diagnosis.json, report.md, index.html and the figures into ``out``."""
+def write_report(d: Diagnosis, out: Path, twin_bag: bool = True) -> dict[str, Path]:
+    """Write diagnosis.json, report.md, index.html, the figures and (``twin_bag``) the ideal twin as
+    ``twin.bag`` (with its map, true path and manifest) into ``out``."""
+    from smokenav.datasets.sim.simulate import write_simulation
+
+    from .twin import encode_like
+
     out.mkdir(parents=True, exist_ok=True)
     obj = d.as_dict()
     paths = {"json": atomic_write_text(out / "diagnosis.json", json.dumps(obj, indent=2, sort_keys=True) + "\n")}
+    if twin_bag:
+        bag_format = "ros2" if d.log.format == "ros2" else "ros1"
+        paths["twin"] = write_simulation(encode_like(d.where.twin, d.log), out / "twin.bag", bag_format)["bag"]
     figs = _figures(d, out)
     md = ["# Sim-to-real diagnosis", "",
           (f"Log `{obj['log']['path']}`: {obj['log']['scans']} scans over {obj['log']['duration_s']:.1f} s. "

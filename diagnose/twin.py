@@ -91,3 +91,20 @@ def build_twin(log: Log, world: World | GridWorld, path: Trajectory2D, effects: 
     sim = simulate(world, motion, (), SimConfig(sensors, tuple(effects), seed), schedule)
     sim.meta.update(twin_of=str(log.path) if log.path else "memory", path_frame=path.frame_id)
     return sim, TwinCoverage(int(inside.sum()), int((~inside).sum()), t0, t1)
+
+
+def encode_like(twin: SimLog, log: Log) -> SimLog:
+    """The twin with no-returns written as the log writes them (its detected convention), for a bag of it."""
+    from dataclasses import replace
+
+    from smokenav.core.scan import LaserScan
+
+    rep = log.no_return
+    value = {"nan": np.nan, "zero": 0.0,
+             "max-range": rep.encoded_value if rep.encoded_value is not None else twin.geometry.range_max
+             }.get(rep.convention)
+    if value is None:  # inf, or no no-return seen: REP 117 as it is
+        return twin
+    scans = [LaserScan(s.stamp_ns, np.where(np.isposinf(s.ranges), np.float32(value), s.ranges).astype(np.float32),
+                       s.geometry) for s in twin.scans]
+    return replace(twin, scans=scans)

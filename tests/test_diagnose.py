@@ -162,8 +162,12 @@ def test_cli_json_is_one_line_with_the_contract(tmp_path) -> None:
         assert s["name"] in ("odometry", "timing", "laser", "environment")
     assert d["gap"]["odometry"]["metric"] in ("ate_m", "knn_cells", "relations_m")
     assert {"log", "twin"} <= set(d["gap"]["odometry"])
-    for f in ("report.md", "index.html", "heatmap.png", "lag.png", "distributions.png", "manifest.json"):
+    for f in ("report.md", "index.html", "heatmap.png", "lag.png", "distributions.png", "manifest.json", "twin.bag",
+              "twin_map.yaml", "twin_truth.tum"):
         assert (out / f).is_file(), f
+    # the twin bag reads back with the log's stamps
+    tw = open_log(str(out / "twin.bag"))
+    np.testing.assert_array_equal(tw.scan_stamps_ns[:5], open_log(str(bag)).scan_stamps_ns[:5])
     # the same inputs and seed give the same diagnosis
     p2 = _cli("diagnose", str(bag), "--world", "mrl-arena", "--mappers", "odometry", "-o", str(tmp_path / "d2"),
               "--json")

@@ -18,7 +18,8 @@ def register(sub: Any) -> None:
                     "no effect) and compare every stage on both: odometry, timing, laser (with the mount) and "
                     "the environment; run each mapper on both and report the gap. Without ground truth the path "
                     "and map are estimated by the most self-consistent mapper, and the report says which. "
-                    "Writes DIR/diagnosis.json, DIR/report.md, DIR/index.html and figures.",
+                    "Writes DIR/diagnosis.json, DIR/report.md, DIR/index.html, figures, and the ideal twin as DIR/twin.bag "
+                    "(same format and no-return encoding as LOG) with its map and true path.",
         epilog="Examples: smokenav diagnose run.bag --world r32-arena -o diag/;  smokenav diagnose intel -o diag/ "
                "(no ground truth: estimated).  The JSON schema is in docs/diagnosis-schema.md.")
     p.add_argument("log", metavar="LOG", help="a bag, a CARMEN/tinySLAM log, a dataset name or sim:WORLD:TRIAL")
@@ -32,6 +33,7 @@ def register(sub: Any) -> None:
     p.add_argument("-o", "--output", type=Path, metavar="DIR", help="folder for the diagnosis")
     p.add_argument("--overwrite", action="store_true", help="replace the files of an existing DIR")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and the mappers (default 0)")
+    p.add_argument("--no-twin-bag", action="store_true", help="do not write the ideal twin as DIR/twin.bag")
     p.add_argument("--json", action="store_true", help="print diagnosis.json as one line")
     add_data_option(p)
     add_log_options(p)
@@ -104,7 +106,7 @@ def _diagnose(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    paths = write_report(d, args.output)
+    paths = write_report(d, args.output, twin_bag=not args.no_twin_bag)
     write_manifest(args.output / "manifest.json", {
         "kind": "diagnosis", "log_argument": args.log, "log_sha256": log.sha256, "seed": args.seed,
         "map": str(args.map) if args.map else None, "truth": str(args.truth) if args.truth else None,
