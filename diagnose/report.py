@@ -56,6 +56,31 @@ def _figures(d: Diagnosis, out: Path) -> list[tuple[str, str]]:
     save(fig, "distributions.png", "The log's and the twin's distributions overlaid: ranges, laser residuals, "
                                    "odometry heading errors per segment.")
 
+    # laser noise by range, dropouts by incidence, odometry error against distance and turn
+    fig, ax = plt.subplots(1, 3, figsize=(13, 3.6))
+    sb = w.laser.sigma_by_range
+    if sb:
+        mid = [(lo + min(hi, 2 * lo + 2)) / 2 for lo, hi, _, _ in sb]
+        ax[0].plot(mid, [s for _, _, s, _ in sb], "o-", color="tab:orange", label="log")
+        ax[0].axhline(w.pair.fidelity.noise_m, ls=":", color="tab:blue", label="twin's fidelity")
+        ax[0].set(xlabel="range (m)", ylabel="robust sigma of the residual (m)", title="laser noise by range")
+        ax[0].legend()
+    db = w.laser.dropout_by_incidence
+    if db:
+        ax[1].bar([(lo + hi) / 2 for lo, hi, *_ in db], [r for _, _, r, _, _ in db],
+                  width=[(hi - lo) * 0.9 for lo, hi, *_ in db], color="tab:orange", label="log (twin: 0)")
+        ax[1].set(xlabel="incidence (deg)", ylabel="share of the twin's hits lost", title="dropouts by incidence")
+        ax[1].legend()
+    if w.odometry is not None:
+        o = w.odometry
+        ax[2].scatter(o.seg_length + o.seg_turn, np.abs(o.err_real[:, 1]), s=6, color="tab:orange", label="log")
+        ax[2].scatter(o.seg_length + o.seg_turn, np.abs(o.err_twin[:, 1]), s=6, color="tab:blue", label="twin")
+        ax[2].set(xlabel="segment distance + turn (m + rad)", ylabel="|heading error| (rad)",
+                  title="odometry error against motion")
+        ax[2].legend()
+    save(fig, "laser_odometry.png", "Laser noise by range and dropouts by incidence (after the fit; environment "
+                                    "hotspots left out); odometry heading error against each segment's motion.")
+
     # the lag curve
     if w.timing.lags_s.size:
         fig, ax = plt.subplots(figsize=(6, 3.4))
