@@ -113,7 +113,9 @@ def _with_estimate_spread(log: Log, w: Where, ref: Reference, seed: int, say: Ca
 
 def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None, truth: Path | None = None,
              mappers: Sequence[str] = DEFAULT_MAPPERS, relations: Path | None = None, seed: int = 0,
-             progress: Callable[[str], None] | None = None) -> Diagnosis:
+             progress: Callable[[str], None] | None = None, candidates: Sequence[str] = CANDIDATES) -> Diagnosis:
+    """Diagnose ``log`` against a world (``world`` or ``map_yaml``) and path (``truth``, else the log's ground
+    truth), estimating what is missing with the most self-consistent of ``candidates``."""
     say = progress or (lambda _s: None)
     rel = None
     if relations is not None:
@@ -121,7 +123,7 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
 
         rel = read_relations(relations)  # read first: a bad file fails before the long work
     ref = resolve(log, world=world, map_yaml=map_yaml, truth=truth,
-                  candidates=tuple(dict.fromkeys((*mappers, *CANDIDATES))), seed=seed, say=say)
+                  candidates=tuple(dict.fromkeys(candidates)), seed=seed, say=say)
     w = where(log, ref.world, ref.path, seed=seed, progress=say)
     twin_log = to_log(w.twin)
     twin_rel = None

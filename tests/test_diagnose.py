@@ -217,3 +217,25 @@ def test_grid_rays_hit_a_wall_within_a_cell() -> None:
         assert exact - 1e-9 <= d[0] <= exact + res * np.sqrt(2) + 1e-9
 
     check()
+
+
+def test_without_ground_truth_the_estimate_is_named_and_its_uncertainty_given() -> None:
+    from smokenav.diagnose.diagnosis import diagnose
+
+    from smokenav.core.log import Log
+
+    sim = simulate_trial("mrl-arena", None, ["latency:s=0.12"], drive_params=DriveParams(max_duration_s=40.0),
+                         sensors=RobotSensors(sonar=None))
+    full = to_log(sim)
+    log = Log(full.source, format="memory", odometry=full.odometry, odometry_source="/odom",
+              laser_mount=full.laser_mount, laser_mount_source="/tf_static")  # no ground truth at all
+    d = diagnose(log, mappers=("hector",), candidates=("hector", "karto"))
+    obj = d.as_dict()
+    est = obj["reference"]["estimate"]
+    assert obj["reference"]["path"] == f"estimate:{est['mapper']}"
+    assert obj["reference"]["world_kind"] == "grid"
+    assert set(est["consistency"]) == {"hector", "karto"} and est["disagreement_m"] is not None
+    assert obj["stages"][0]["name"] == "timing" and obj["stages"][0]["significant"]
+    lag = next(s for s in obj["stages"][0]["statistics"] if s["name"] == "scan-odometry lag")
+    assert lag["difference"] == pytest.approx(0.12, abs=0.03)
+    assert lag["estimate_spread"] is not None
