@@ -70,7 +70,7 @@ def _twin_cells(p: Pair) -> NDArray[np.int64]:
     return np.where(hit, key, -1)
 
 
-def _phantom(p: Pair) -> NDArray[np.bool_]:
+def phantom_beams(p: Pair) -> NDArray[np.bool_]:
     """The log reads a surface where the twin's beam meets nothing in range (away from depth edges)."""
     with np.errstate(invalid="ignore"):
         real_hit = np.isfinite(p.real) & (p.real < p.range_max) & (p.real >= p.range_min)
@@ -90,7 +90,7 @@ def hot_beams(p: Pair) -> NDArray[np.bool_]:
     laser's."""
     from scipy.stats import poisson
 
-    phantom = _phantom(p)
+    phantom = phantom_beams(p)
     use = (p.usable() & _not_edge(p.twin)) | phantom
     with np.errstate(invalid="ignore"):
         far = phantom | (use & (np.abs(p.real.astype(np.float64) - p.twin) > GATE_M))
@@ -120,7 +120,7 @@ def hot_beams(p: Pair) -> NDArray[np.bool_]:
 
 def environment_statistics(p: Pair, seed: int, hot: NDArray[np.bool_] | None = None
                            ) -> tuple[list[Statistic], Heatmap]:
-    phantom = _phantom(p)
+    phantom = phantom_beams(p)
     usable = (p.usable() & _not_edge(p.twin)) | phantom
     with np.errstate(invalid="ignore"):
         e = np.where(phantom, -np.inf, p.real.astype(np.float64) - p.twin)

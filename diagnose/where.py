@@ -25,7 +25,7 @@ from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
 
 from .compare import Statistic
-from .environment import Heatmap, environment_statistics, hot_beams
+from .environment import Heatmap, environment_statistics, hot_beams, phantom_beams
 from .laser import LaserDetail, laser_statistics, robust_fit
 from .odometry import OdometryDetail, odometry_statistics
 from .pairing import Pair, pair
@@ -120,7 +120,8 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
         mtwin, _ = build_twin(log, world, cpath, seed=seed, mount=mount_fix)
         lp = pair(log, mtwin, world, cpath)
     hot = hot_beams(lp)
-    l_stats, l_detail = laser_statistics(lp, seed, hot, prior)
+    # what the environment did is not the laser's: hotspots, and returns where the map has nothing
+    l_stats, l_detail = laser_statistics(lp, seed, hot | phantom_beams(lp), prior)
     say("environment")
     e_stats, heat = environment_statistics(lp, seed, hot)
     say("odometry")
