@@ -8,8 +8,9 @@ so unit k of one is unit k of the other, and the bootstrap is of the paired diff
 A statistic is *significant* when the difference is beyond the twin's fidelity (``tolerance``: what the
 simulator cannot reproduce even without any effect, e.g. half a cell of a grid world) by more than
 :data:`Z_SIGNIFICANT` standard errors. Its ``score`` is that excess in standard errors (floored at a tenth
-of the tolerance, and widened by ``spread``, how much the difference moves when the reference is another
-mapper's estimate), so scores of different statistics and stages compare.
+of the tolerance, and widened by ``spread``: how far the difference moves when the reference moves within
+its own uncertainty, i.e. a grid map shifted by half a cell, or another mapper's estimate), so scores of
+different statistics and stages compare.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ class Statistic:
     wasserstein: float | None = None  # between the per-sample distributions, in ``unit``
     ks_p: float | None = None  # two-sample Kolmogorov-Smirnov p-value
     samples: int = 0
-    spread: float = 0.0  # how much the difference changes with the reference (two estimates): more uncertainty
+    spread: float = 0.0  # how far the difference moves within the reference's own uncertainty (see below)
 
     @property
     def difference(self) -> float:
@@ -69,7 +70,7 @@ class Statistic:
         return {"stage": self.stage, "name": self.name, "unit": self.unit, "real": _f(self.real),
                 "twin": _f(self.twin), "difference": _f(self.difference), "ci95": [_f(self.ci_low), _f(self.ci_high)],
                 "se": _f(self.se), "tolerance": _f(self.tolerance), "wasserstein": _f(self.wasserstein),
-                "ks_p": _f(self.ks_p), "samples": self.samples, "estimate_spread": _f(self.spread),
+                "ks_p": _f(self.ks_p), "samples": self.samples, "reference_spread": _f(self.spread),
                 "score": _f(self.score),
                 "significant": self.significant}
 

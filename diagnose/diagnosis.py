@@ -103,9 +103,9 @@ def _with_estimate_spread(log: Log, w: Where, ref: Reference, seed: int, say: Ca
     second = sorted(est.consistency, key=lambda n: -est.consistency[n])[1]
     r = est.runs[second]
     say(f"where, against the {second} estimate")
-    w2 = where(log, GridWorld(f"estimate-{second}", r.output.grid), r.output.trajectory, seed=seed)
+    w2 = where(log, GridWorld(f"estimate-{second}", r.output.grid), r.output.trajectory, seed=seed, calibrate=False)
     other = {(s.stage, s.name): s for s in w2.statistics}
-    stats = tuple(replace(s, spread=abs(s.difference - other[(s.stage, s.name)].difference))
+    stats = tuple(replace(s, spread=math.hypot(s.spread, s.difference - other[(s.stage, s.name)].difference))
                   if s.stage != "odometry" and (s.stage, s.name) in other
                   and math.isfinite(other[(s.stage, s.name)].difference) else s for s in w.statistics)
     return replace(w, statistics=stats)

@@ -49,13 +49,12 @@ class Heatmap:
         return out
 
 
-def _not_edge(twin: NDArray[np.float32]) -> NDArray[np.bool_]:
-    with np.errstate(invalid="ignore"):
-        j = np.abs(np.diff(twin, axis=1))
-        e = ~np.isfinite(j) | (j > EDGE_JUMP_M)
-    near = np.zeros(twin.shape, dtype=bool)
-    near[:, :-1] |= e
-    near[:, 1:] |= e
+def _not_edge(p: Pair) -> NDArray[np.bool_]:
+    """Beams away from the twin's depth edges and from where its hits meet misses."""
+    _, boundary = p.depth_edges(EDGE_JUMP_M)
+    near = np.zeros(p.twin.shape, dtype=bool)
+    near[:, :-1] |= boundary
+    near[:, 1:] |= boundary
     return ~near
 
 
@@ -75,7 +74,7 @@ def phantom_beams(p: Pair) -> NDArray[np.bool_]:
     with np.errstate(invalid="ignore"):
         real_hit = np.isfinite(p.real) & (p.real < p.range_max) & (p.real >= p.range_min)
     tmiss = ~p.twin_hit() & ~np.isnan(p.twin)
-    return real_hit & tmiss & _not_edge(np.where(np.isfinite(p.twin), p.twin, 1e9).astype(np.float32))
+    return real_hit & tmiss & _not_edge(p)
 
 
 def hot_beams(p: Pair) -> NDArray[np.bool_]:
@@ -91,7 +90,7 @@ def hot_beams(p: Pair) -> NDArray[np.bool_]:
     from scipy.stats import poisson
 
     phantom = phantom_beams(p)
-    use = (p.usable() & _not_edge(p.twin)) | phantom
+    use = (p.usable() & _not_edge(p) & p.resolvable(GATE_M)) | phantom
     with np.errstate(invalid="ignore"):
         far = phantom | (use & (np.abs(p.real.astype(np.float64) - p.twin) > GATE_M))
     floor = p.fidelity.rate
@@ -121,7 +120,7 @@ def hot_beams(p: Pair) -> NDArray[np.bool_]:
 def environment_statistics(p: Pair, seed: int, hot: NDArray[np.bool_] | None = None
                            ) -> tuple[list[Statistic], Heatmap]:
     phantom = phantom_beams(p)
-    usable = (p.usable() & _not_edge(p.twin)) | phantom
+    usable = (p.usable() & _not_edge(p) & p.resolvable(GATE_M)) | phantom
     with np.errstate(invalid="ignore"):
         e = np.where(phantom, -np.inf, p.real.astype(np.float64) - p.twin)
     short = usable & (e < -GATE_M)

@@ -11,7 +11,9 @@ n the surface normal and u the ray direction (the standard range Jacobian of a p
 Censi, "An accurate closed-form estimate of ICP's covariance", 2007), v the laser's velocity along the
 path and tau_b the beam's time after the scan's stamp (``time_increment`` apart): a lag moves the whole
 scan, a sweep that takes time skews it (motion distortion; the twin's beams are simultaneous). The skew
-is reported under timing. Beams within 25 degrees of grazing are left out of the fit. What the fit leaves is the noise, given as a robust sigma by range (1.4826 x MAD).
+is reported under timing. Beams within 25 degrees of grazing are left out of the fit. What the fit leaves is the noise (beams within 45 degrees of the normal), given as a
+robust sigma by range (1.4826 x MAD). The tolerances grow with 1/cos(incidence) over the beams used: a
+surface anywhere within its cell of a grid world is that much further along a slanted ray.
 
 The beams the twin sees but the log does not are dropouts, binned by incidence; the beams at the twin's
 depth edges whose range lies between both sides are mixed pixels (Tang et al., "Characterization of
@@ -36,6 +38,7 @@ EDGE_JUMP_M = 0.3  # a depth edge: neighbouring twin ranges this far apart
 RANGE_BINS = (0.0, 1.0, 2.0, 4.0, 8.0, 16.0, math.inf)
 INCIDENCE_BINS_DEG = (0.0, 30.0, 50.0, 60.0, 70.0, 80.0, 90.01)
 MIN_COS_FIT = math.cos(math.radians(65.0))
+MIN_COS_NOISE = math.cos(math.radians(45.0))  # the noise is measured on beams within 45 degrees of the normal
 NP = 7  # fitted: bias, scale - 1, mount dx, dy, dyaw, lag (s), sweep skew (1 = beams time_increment apart)
 TOL_SKEW = 0.15
 
@@ -146,7 +149,7 @@ def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = Non
         if m.any():
             X, e = _design(p, k, m)
             fitted[k, m] = e - X @ beta
-    spread_gate = np.isfinite(fitted)
+    spread_gate = np.isfinite(fitted) & (p.cos_incidence > MIN_COS_NOISE)
     mad = float(np.median(np.abs(fitted[spread_gate]))) if spread_gate.any() else 0.0
     core = spread_gate & (np.abs(np.nan_to_num(fitted, nan=np.inf)) < max(6 * 1.4826 * mad, 3 * fid.noise_m))
     sq = np.where(core, fitted, 0.0) ** 2
@@ -168,16 +171,25 @@ def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = Non
     f_lost, f_all = (lost & frontal).sum(1).astype(float), frontal.sum(1).astype(float)
     # mixed pixels at the twin's depth edges
     t = p.twin
+    edge, _ = p.depth_edges(EDGE_JUMP_M)
     with np.errstate(invalid="ignore"):
         jump = np.abs(np.diff(t, axis=1))
-        edge = np.isfinite(jump) & (jump > EDGE_JUMP_M)
         lo_side = np.fmin(t[:, :-1], t[:, 1:])
         hi_side = np.fmax(t[:, :-1], t[:, 1:])
         margin = 0.2 * jump
 
+        # the twin's ranges of the beams around each edge: a log range near any of them is the edge a beam
+        # away (a grid's staircase), not a mixed pixel
+        tp = np.pad(t, ((0, 0), (1, 1)), constant_values=np.nan)
+        near_t = np.stack([tp[:, j:j + t.shape[1] - 1] for j in range(4)])  # beams k-1 .. k+2 around edge k
+
         def mixed_of(r: NDArray[np.float32]) -> NDArray[np.bool_]:
             a, b = r[:, :-1], r[:, 1:]
-            between = lambda x: np.isfinite(x) & (x > lo_side + margin) & (x < hi_side - margin)
+
+            def between(x: NDArray[np.float32]) -> NDArray[np.bool_]:
+                off = np.all(~(np.abs(near_t - x[None]) <= margin[None]), axis=0)
+                return np.isfinite(x) & (x > lo_side + margin) & (x < hi_side - margin) & off
+
             return edge & (between(a) | between(b))
 
         mix_real = mixed_of(p.real).sum(1).astype(float)
@@ -195,7 +207,11 @@ def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = Non
     out: list[Statistic] = []
     names = ("range bias", "range scale error", "mount x offset", "mount y offset", "mount yaw offset")
     units = ("m", "1", "m", "m", "rad")
-    tols = (fid.range_m, fid.range_m / max(med_r, 1.0), fid.range_m, fid.range_m, fid.range_m / max(med_r, 1.0))
+    # a surface anywhere in its cell is off by up to the fidelity along its normal, 1/cos(incidence) along a ray
+    sec_fit = float(np.mean(1.0 / p.cos_incidence[fit_mask])) if fit_mask.any() else 1.0
+    sec_noise = float(np.sqrt(np.mean(1.0 / p.cos_incidence[core] ** 2))) if core.any() else 1.0
+    r_tol = fid.range_m * sec_fit
+    tols = (r_tol, r_tol / max(med_r, 1.0), r_tol, r_tol, r_tol / max(med_r, 1.0))
     rh, th_ = p.real[usable], p.twin[usable]
     step = max(1, rh.size // 20000)
     prior = (0.0, 0.0, *mount_prior, 0.0, 0.0)
@@ -209,7 +225,7 @@ def laser_statistics(p: Pair, seed: int, exclude: NDArray[np.bool_] | None = Non
     sub = resid_s[:: max(1, resid_s.size // 20000)].astype(np.float32)
     out.append(measure("laser", "range noise sigma", "m", n,
                        lambda idx: (float(math.sqrt(sq_sum[idx].sum() / max(cnt[idx].sum(), 1.0))), 0.0),
-                       fid.noise_m, seed))
+                       fid.noise_m * sec_noise, seed))
     out.append(measure("laser", "no-return rate", "1", n,
                        ratio2(nr_real, nr_twin, kept), fid.rate, seed))
     out.append(measure("laser", "dropout rate", "1", n, ratio(lost.sum(1).astype(float), hits), fid.rate, seed))

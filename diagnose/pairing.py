@@ -28,13 +28,14 @@ class Fidelity:
     noise_m: float  # range spread from the world's discretisation
     rate: float  # beam fractions (no-returns, dropouts, outliers) the discretisation changes
     edge_rate: float  # fraction of depth-edge beams whose edge moves by a beam
+    cell_m: float = 0.0  # the world's cell (0: exact geometry)
 
     @staticmethod
     def of(world: World | GridWorld) -> Fidelity:
         if isinstance(world, GridWorld):
             r = world.resolution
             # a wall drawn into a cell lies anywhere in it: half a cell of bias, a uniform spread of one cell
-            return Fidelity(range_m=r / 2, noise_m=r / 2, rate=0.02, edge_rate=0.15)
+            return Fidelity(range_m=r / 2, noise_m=r / 2, rate=0.02, edge_rate=0.15, cell_m=r)
         return Fidelity(range_m=0.002, noise_m=0.002, rate=0.002, edge_rate=0.01)
 
 
@@ -66,6 +67,32 @@ class Pair:
         with np.errstate(invalid="ignore"):
             return (np.isfinite(r) & np.isfinite(t) & (t < self.range_max) & (t >= self.range_min)
                     & (r < self.range_max))
+
+    def depth_edges(self, jump_m: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """Between neighbouring beams (N, B-1): occlusion edges of the twin (both hit, ranges ``jump_m`` apart,
+        and the step from one hit point to the other leaves both surfaces, more than 30 degrees off each: so
+        neither a smooth wall seen at grazing incidence, whose neighbouring ranges also differ a lot, nor a
+        concave corner is an edge), and those plus the places where a hit meets a miss."""
+        t = self.twin.astype(np.float64)
+        fin = np.isfinite(t)
+        a = self.laser_poses[:, 2:3] + self.angles[None, :]
+        x = self.laser_poses[:, 0:1] + np.where(fin, t, 0.0) * np.cos(a)
+        y = self.laser_poses[:, 1:2] + np.where(fin, t, 0.0) * np.sin(a)
+        dx, dy = np.diff(x, axis=1), np.diff(y, axis=1)
+        L = np.maximum(np.hypot(dx, dy), 1e-9)
+        n = self.normals.astype(np.float64)
+        off0 = np.abs(n[:, :-1, 0] * dx + n[:, :-1, 1] * dy) / L
+        off1 = np.abs(n[:, 1:, 0] * dx + n[:, 1:, 1] * dy) / L
+        both = fin[:, :-1] & fin[:, 1:]
+        with np.errstate(invalid="ignore"):
+            edge = both & (np.abs(np.diff(t, axis=1)) > jump_m) & (np.minimum(off0, off1) > 0.5)
+        return edge, edge | (fin[:, :-1] != fin[:, 1:])
+
+    def resolvable(self, gate_m: float) -> NDArray[np.bool_]:
+        """Beams whose twin range the world's cell cannot move by ``gate_m``: a wall anywhere in its cell is up to
+        a cell / cos(incidence) further along the ray, so beams more grazing than cos = cell / gate are not
+        evidence of anything beyond the gate."""
+        return self.cos_incidence > self.fidelity.cell_m / gate_m
 
     def twin_hit(self) -> NDArray[np.bool_]:
         with np.errstate(invalid="ignore"):

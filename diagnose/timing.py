@@ -4,7 +4,9 @@ The offset is the lag that best aligns the scans' own rotation (each scan regist
 point-to-point ICP, Besl & McKay 1992, from the identity, so odometry cannot bias it) with the odometry's:
 the tau minimising sum_k (dth_scan_k - [th_odo(t_k+1 - tau) - th_odo(t_k - tau)])^2 over a grid of
 +-:data:`MAX_LAG_S`, refined by a parabola through the best three. A positive lag means the scans are
-stamped later than they were measured. Its uncertainty is a block bootstrap over the per-scan terms.
+stamped later than they were measured. Its uncertainty is a block bootstrap over the per-scan terms. It is
+not measured (no statistic) when the scans turn through less than a full circle in all, and it is NaN (not
+significant) when the best lag lies on the edge of the search.
 
 The twin replays the log's stamps (so its scans pair with the log's), but an ideal simulator's clock is
 regular: jitter and dropped scans are compared with zero.
@@ -28,6 +30,7 @@ LAG_STEP_S = 0.002
 ICP_ITERATIONS = 20
 ICP_MATCH_M = 0.3
 TOL_LAG_S = 0.01  # what ICP on a twin's own scans resolves
+MIN_TURN_RAD = 2 * math.pi  # the scans must turn through a full circle in all for the lag to be measured
 TOL_JITTER = 0.05  # of the scan period
 TOL_DROPS = 0.002
 
@@ -96,7 +99,11 @@ def _lag_costs(stamps_ns: NDArray[np.int64], dth_scan: NDArray[np.float64], odom
 
 
 def _best_lag(lags: NDArray[np.float64], cost: NDArray[np.float64]) -> float:
+    """The lag of least cost, refined by a parabola; NaN when the minimum is at the edge of the search (the
+    rotation does not pin the lag down, or it lies outside the range searched)."""
     i = int(np.argmin(cost))
+    if i in (0, lags.size - 1):
+        return math.nan
     if 0 < i < lags.size - 1:
         y0, y1, y2 = cost[i - 1], cost[i], cost[i + 1]
         den = y0 - 2 * y1 + y2
@@ -119,9 +126,11 @@ def timing_statistics(stamps_ns: NDArray[np.int64], real_ranges: NDArray[np.floa
         rot_t = scan_rotations(twin_ranges, angles, range_max)
         lags, Cr = _lag_costs(stamps_ns, rot_r, odom_real)
         _, Ct = _lag_costs(stamps_ns, rot_t, odom_twin)
-        out.append(measure("timing", "scan-odometry lag", "s", Cr.shape[1],
-                           lambda i: (_best_lag(lags, Cr[:, i].sum(1)), _best_lag(lags, Ct[:, i].sum(1))),
-                           TOL_LAG_S, seed))
+        turned = float(np.nansum(np.abs(rot_r)))
+        if turned >= MIN_TURN_RAD:  # without turning the rotation cannot align anything
+            out.append(measure("timing", "scan-odometry lag", "s", Cr.shape[1],
+                               lambda i: (_best_lag(lags, Cr[:, i].sum(1)), _best_lag(lags, Ct[:, i].sum(1))),
+                               TOL_LAG_S, seed))
         cr = Cr.sum(1) / max(Cr.sum(1).max(), 1e-18)
         ct = Ct.sum(1) / max(Ct.sum(1).max(), 1e-18)
     if periods.size > 10:

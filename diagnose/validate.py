@@ -41,6 +41,10 @@ EFFECT_STAGE = {
 }
 
 
+# the statistic an effect can only be seen through, where it needs something of the log (turning, a known sweep)
+EFFECT_KEY = {"latency": "scan-odometry lag", "motion-distortion": "sweep skew"}
+
+
 @dataclass(frozen=True, slots=True)
 class Case:
     name: str
@@ -123,8 +127,10 @@ def run_case(c: Case, world_model: str, duration_s: float) -> dict[str, object]:
     ranked = r.stage_scores()
     significant = [s for s, _, sig in ranked if sig]
     top = significant[0] if significant else ""
+    key = EFFECT_KEY.get(c.effect.partition(":")[0])
+    observable = key is None or any(s.name == key and math.isfinite(s.difference) for s in r.statistics)
     return {"case": c.name, "stage": c.stage, "named": top, "significant": significant,
-            "scores": {s: round(v, 2) for s, v, _ in ranked}, "ok": top == c.stage}
+            "scores": {s: round(v, 2) for s, v, _ in ranked}, "ok": top == c.stage, "observable": observable}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,15 +145,18 @@ def main(argv: list[str] | None = None) -> int:
     for c in cases(args.trials, args.seed):
         row = run_case(c, args.world_model, args.duration)
         rows.append(row)
-        print(json.dumps(row) if args.json else f"{'ok ' if row['ok'] else 'BAD'} {row['case']}: expected "
+        tag = "ok " if row["ok"] else "BAD" if row["observable"] else "n/o"
+        print(json.dumps(row) if args.json else f"{tag} {row['case']}: expected "
               f"{row['stage'] or 'none'}, named {row['named'] or 'none'} {row['scores']}", flush=True)
     stages = ["odometry", "timing", "laser", "environment", ""]
     print("\nexpected \\ named: " + "  ".join(s or "none" for s in stages))
     for e in stages:
-        counts = [sum(1 for r in rows if r["stage"] == e and r["named"] == n) for n in stages]
+        counts = [sum(1 for r in rows if r["observable"] and r["stage"] == e and r["named"] == n) for n in stages]
         print(f"{e or 'none':>12}: " + "  ".join(f"{c:>4}" for c in counts))
-    ok = sum(1 for r in rows if r["ok"])
-    print(f"right: {ok}/{len(rows)}")
+    seen = [r for r in rows if r["observable"]]
+    ok = sum(1 for r in seen if r["ok"])
+    print(f"right: {ok}/{len(seen)} of the cases whose effect the log can show "
+          f"({len(rows) - len(seen)} not observable: the log never turned, or has no sweep time)")
     return 0
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from smokenav.datasets.sim.gridworld import GridWorld
@@ -21,6 +21,7 @@ from smokenav.datasets.sim.simulate import SimLog, to_log
 from smokenav.datasets.sim.world import World
 
 from smokenav.core.geometry import Pose2D
+from smokenav.core.grid import OccupancyGrid
 from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
 
@@ -88,8 +89,31 @@ def odometry_against(log: Log, twin: SimLog, twin_reference: Trajectory2D | None
 
 
 def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
-          progress: Progress | None = None) -> Where:
+          progress: Progress | None = None, calibrate: bool = True) -> Where:
+    """Every stage's statistics of ``log`` against its twin through ``world`` along ``path``.
+
+    With a grid world (and ``calibrate``), each statistic's ``spread`` is what the grid's own discretisation
+    can make of it: the same statistics between the twin and a twin through the map moved by half a cell
+    (where in its cell a wall is, a map cannot say)."""
     say = progress or (lambda _s: None)
+    result = _where(log, world, path, seed, say)
+    if calibrate and isinstance(world, GridWorld):
+        say("twin (half a cell over)")
+        g = world.grid
+        h = world.resolution / 2
+        moved = GridWorld(f"{world.name}-half-cell", OccupancyGrid(g.prob, g.resolution,
+                                                                  Pose2D(g.origin.x + h, g.origin.y + h, 0.0)),
+                          world.material)
+        null_sim, _ = build_twin(log, moved, path, seed=seed)
+        null = _where(to_log(null_sim), world, path, seed, lambda _s: None)
+        other = {(s.stage, s.name): s.difference for s in null.statistics}
+        stats = tuple(replace(s, spread=math.hypot(s.spread, abs(other[(s.stage, s.name)])))
+                      if math.isfinite(other.get((s.stage, s.name), math.nan)) else s for s in result.statistics)
+        result = replace(result, statistics=stats)
+    return result
+
+
+def _where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int, say: Progress) -> Where:
     say("twin")
     twin, cov = build_twin(log, world, path, seed=seed)
     p = pair(log, twin, world, path)
@@ -100,7 +124,7 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
     lag = next((s for s in t_stats if s.name == "scan-odometry lag"), None)
     comp = 0.0
     lp = p
-    if lag is not None and lag.significant:
+    if lag is not None and lag.significant and math.isfinite(lag.difference):
         comp = lag.difference
         say("twin (lag-compensated)")
         ctwin, _ = build_twin(log, world, shifted(path, comp), seed=seed)

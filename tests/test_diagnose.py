@@ -238,4 +238,4 @@ def test_without_ground_truth_the_estimate_is_named_and_its_uncertainty_given() 
     assert obj["stages"][0]["name"] == "timing" and obj["stages"][0]["significant"]
     lag = next(s for s in obj["stages"][0]["statistics"] if s["name"] == "scan-odometry lag")
     assert lag["difference"] == pytest.approx(0.12, abs=0.03)
-    assert lag["estimate_spread"] is not None
+    assert lag["reference_spread"] is not None
