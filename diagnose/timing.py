@@ -9,7 +9,10 @@ not measured (no statistic) when the scans turn through less than a full circle 
 significant) when the best lag lies on the edge of the search.
 
 The twin replays the log's stamps (so its scans pair with the log's), but an ideal simulator's clock is
-regular: jitter and dropped scans are compared with zero.
+regular: jitter (robust spread of the scan periods, bunched and missing ones aside), bunched scans (periods
+under a quarter of the median: stamps of buffered scans, given when they were read out) and dropped scans
+(gaps, counted in missing periods; only on a clock without bunching, where a gap means a lost scan) are
+compared with zero.
 """
 
 from __future__ import annotations
@@ -135,15 +138,20 @@ def timing_statistics(stamps_ns: NDArray[np.int64], real_ranges: NDArray[np.floa
         ct = Ct.sum(1) / max(Ct.sum(1).max(), 1e-18)
     if periods.size > 10:
         dev = periods - nominal
+        bunched = periods < 0.25 * nominal  # stamps of buffered scans, given when they were read out
         missing = np.where(periods > 1.5 * nominal, np.round(periods / nominal) - 1.0, 0.0)
 
         def jitter(i: NDArray[np.int64]) -> tuple[float, float]:
             d = dev[i]
-            d = d[missing[i] == 0]
+            d = d[(missing[i] == 0) & ~bunched[i]]
             return (float(1.4826 * np.median(np.abs(d - np.median(d)))) if d.size else 0.0), 0.0
 
         out.append(measure("timing", "scan stamp jitter", "s", periods.size, jitter, TOL_JITTER * nominal, seed))
-        out.append(measure("timing", "dropped scans", "1", periods.size,
-                           lambda i: (float(missing[i].sum() / (i.size + missing[i].sum())), 0.0), TOL_DROPS, seed))
+        out.append(measure("timing", "bunched scans", "1", periods.size,
+                           lambda i: (float(bunched[i].mean()), 0.0), TOL_DROPS, seed))
+        if bunched.mean() < 0.05:  # gaps mean lost scans only on a clock that is otherwise regular
+            out.append(measure("timing", "dropped scans", "1", periods.size,
+                               lambda i: (float(missing[i].sum() / (i.size + missing[i].sum())), 0.0), TOL_DROPS,
+                               seed))
     return out, TimingDetail(lags, cr, ct, periods)
 
