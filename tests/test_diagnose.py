@@ -43,17 +43,26 @@ def _sim(world: str, effects: list[str], seconds: float = 40.0, laser: str = "ur
                         SimConfig(sensors, tuple(parse_effect(e) for e in effects), seed))
 
 
-def test_the_twin_of_an_ideal_log_reproduces_its_ranges_within_the_grid_resolution(tmp_path) -> None:
-    """The twin built from the written PGM map and TUM truth (all a user has) matches the ideal log's ranges."""
+@pytest.mark.parametrize("truth_at", ["scans", "20 Hz"])
+def test_the_twin_of_an_ideal_log_reproduces_its_ranges_within_the_grid_resolution(tmp_path, truth_at: str) -> None:
+    """The twin built from the written PGM map and a truth (all a user has) matches the ideal log's ranges, whether
+    the truth is stamped at the scans (TUM) or at its own 20 Hz (interpolated)."""
     sim = simulate_trial("gen-office-2", "tour", drive_params=DriveParams(max_duration_s=40.0),
                          sensors=RobotSensors(sonar=None))
     paths = write_simulation(sim, tmp_path / "ideal.bag")
     log = open_log(str(paths["bag"]))
     grid = OccupancyGrid.load(paths["map"])
-    twin, cov = build_twin(log, GridWorld("office", grid), Trajectory2D.from_tum(paths["truth"]))
-    assert cov.scans_outside == 0
-    np.testing.assert_array_equal([s.stamp_ns for s in twin.scans], log.scan_stamps_ns)
-    real = np.stack([f.scan.ranges for f in log])
+    if truth_at == "scans":
+        truth = Trajectory2D.from_tum(paths["truth"])
+    else:  # 20 Hz, 7 ms off every scan stamp
+        stamps = sim.gt_stamps[:-1] + 7_000_000
+        truth = Trajectory2D(stamps, _poses_at(sim, stamps))
+    assert truth_at == "scans" or not np.isin(truth.stamps_ns, log.scan_stamps_ns).any()
+    twin, cov = build_twin(log, GridWorld("office", grid), truth)
+    keep = np.isin(log.scan_stamps_ns, [s.stamp_ns for s in twin.scans])
+    assert cov.scans_outside <= 2 and keep.sum() == len(twin.scans)
+    log_scans = [f for f, k in zip(log, keep, strict=True) if k]
+    real = np.stack([f.scan.ranges for f in log_scans])
     tw = np.stack([s.ranges for s in twin.scans])
     assert np.mean(np.isfinite(real) == np.isfinite(tw)) > 0.99
     both = np.isfinite(real) & np.isfinite(tw)
@@ -62,6 +71,12 @@ def test_the_twin_of_an_ideal_log_reproduces_its_ranges_within_the_grid_resoluti
     assert np.median(err) <= res
     assert np.mean(err <= res) > 0.85  # the rest graze corners and depth edges a cell away
     assert np.mean(err <= 3 * res) > 0.97
+
+
+def _poses_at(sim, stamps_ns):  # noqa: ANN001, ANN202 - the true base poses at other stamps than the scans'
+    from smokenav.core.tracks import PoseTrack
+
+    return PoseTrack(sim.gt_stamps, sim.gt_poses, "map").interpolate(stamps_ns)[0]
 
 
 def test_a_twin_replays_a_path_with_lateral_motion_exactly() -> None:
