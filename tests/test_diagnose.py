@@ -73,7 +73,7 @@ def test_the_twin_of_an_ideal_log_reproduces_its_ranges_within_the_grid_resoluti
     assert np.mean(err <= 3 * res) > 0.97
 
 
-def _poses_at(sim, stamps_ns):  # noqa: ANN001, ANN202 - the true base poses at other stamps than the scans'
+def _poses_at(sim, stamps_ns):
     from smokenav.core.tracks import PoseTrack
 
     return PoseTrack(sim.gt_stamps, sim.gt_poses, "map").interpolate(stamps_ns)[0]
