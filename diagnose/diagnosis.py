@@ -66,6 +66,8 @@ class Diagnosis:
             "twin": {"scans": w.coverage.scans, "scans_outside_path": w.coverage.scans_outside,
                      "lag_compensated_s": _f(w.lag_compensated_s),
                      "mount_compensated": None if mc is None else [mc.x, mc.y, mc.theta],
+                     "pose_refinement_rms": None if w.refinement is None else
+                     {"m": w.refinement[0], "rad": w.refinement[1]},
                      "fidelity": {"range_m": fid.range_m, "noise_m": fid.noise_m, "rate": fid.rate,
                                   "edge_rate": fid.edge_rate}},
             "stages": stages,
@@ -103,7 +105,8 @@ def _with_estimate_spread(log: Log, w: Where, ref: Reference, seed: int, say: Ca
     second = sorted(est.consistency, key=lambda n: -est.consistency[n])[1]
     r = est.runs[second]
     say(f"where, against the {second} estimate")
-    w2 = where(log, GridWorld(f"estimate-{second}", r.output.grid), r.output.trajectory, seed=seed, calibrate=False)
+    w2 = where(log, GridWorld(f"estimate-{second}", r.output.grid), r.output.trajectory, seed=seed, calibrate=False,
+               refine=True)
     other = {(s.stage, s.name): s for s in w2.statistics}
     stats = tuple(replace(s, spread=math.hypot(s.spread, s.difference - other[(s.stage, s.name)].difference))
                   if s.stage != "odometry" and (s.stage, s.name) in other
@@ -124,7 +127,8 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
         rel = read_relations(relations)  # read first: a bad file fails before the long work
     ref = resolve(log, world=world, map_yaml=map_yaml, truth=truth,
                   candidates=tuple(dict.fromkeys(candidates)), seed=seed, say=say)
-    w = where(log, ref.world, ref.path, seed=seed, progress=say)
+    estimated = ref.path_source.startswith("estimate:")
+    w = where(log, ref.world, ref.path, seed=seed, progress=say, refine=estimated)
     twin_log = to_log(w.twin)
     twin_rel = None
     if rel is not None:

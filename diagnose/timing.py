@@ -46,20 +46,21 @@ class TimingDetail:
     periods_s: NDArray[np.float64]
 
 
-def icp_rotation(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
-    """Heading change from point set ``a`` (previous scan, laser frame) to ``b`` (this scan): b's pose in a's
-    frame, by point-to-point ICP with a match gate."""
+def icp(a: NDArray[np.float64], b: NDArray[np.float64], match_m: float = 0.3
+        ) -> tuple[float, float, float] | None:
+    """Pose (x, y, theta) of point set ``b``'s frame in ``a``'s, by point-to-point ICP (Besl & McKay 1992) from
+    the identity with a match gate; None when too few points match."""
     if a.shape[0] < 10 or b.shape[0] < 10:
-        return math.nan
+        return None
     tree = cKDTree(a)
     R = np.eye(2)
     t = np.zeros(2)
     for _ in range(ICP_ITERATIONS):
         q = b @ R.T + t
-        d, j = tree.query(q, distance_upper_bound=ICP_MATCH_M)
+        d, j = tree.query(q, distance_upper_bound=match_m)
         m = np.isfinite(d)
         if m.sum() < 10:
-            return math.nan
+            return None
         p, r = q[m], a[j[m]]
         pc, rc = p.mean(0), r.mean(0)
         H = (p - pc).T @ (r - rc)
@@ -70,19 +71,26 @@ def icp_rotation(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
             dR = Vt.T @ U.T
         R = dR @ R
         t = dR @ t + (rc - dR @ pc)
-        if abs(math.atan2(dR[1, 0], dR[0, 0])) < 1e-6:
+        if abs(math.atan2(dR[1, 0], dR[0, 0])) < 1e-6 and float(np.hypot(*(rc - dR @ pc))) < 1e-6:
             break
-    return math.atan2(R[1, 0], R[0, 0])
+    return float(t[0]), float(t[1]), math.atan2(R[1, 0], R[0, 0])
+
+
+def icp_rotation(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+    """Heading change from point set ``a`` (previous scan, laser frame) to ``b`` (this scan)."""
+    r = icp(a, b, ICP_MATCH_M)
+    return math.nan if r is None else r[2]
+
+
+def scan_points(r: NDArray[np.float32], angles: NDArray[np.float64], range_max: float) -> NDArray[np.float64]:
+    with np.errstate(invalid="ignore"):
+        m = np.isfinite(r) & (r < range_max)
+    return np.column_stack((r[m] * np.cos(angles[m]), r[m] * np.sin(angles[m]))).astype(np.float64)
 
 
 def scan_rotations(ranges: NDArray[np.float32], angles: NDArray[np.float64], range_max: float) -> NDArray[np.float64]:
     """Heading change between consecutive scans (N-1,), from the scans alone."""
-    c, s = np.cos(angles), np.sin(angles)
-    pts = []
-    for r in ranges:
-        with np.errstate(invalid="ignore"):
-            m = np.isfinite(r) & (r < range_max)
-        pts.append(np.column_stack((r[m] * c[m], r[m] * s[m])).astype(np.float64))
+    pts = [scan_points(r, angles, range_max) for r in ranges]
     return np.array([icp_rotation(pts[k], pts[k + 1]) for k in range(len(pts) - 1)])
 
 

@@ -16,11 +16,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import NDArray
 from smokenav.datasets.sim.gridworld import GridWorld
 from smokenav.datasets.sim.simulate import SimLog, to_log
 from smokenav.datasets.sim.world import World
 
-from smokenav.core.geometry import Pose2D
+from smokenav.core.geometry import Pose2D, se2_compose
 from smokenav.core.grid import OccupancyGrid
 from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
@@ -33,6 +34,8 @@ from .pairing import Pair, pair
 from .timing import TimingDetail, timing_statistics
 from .twin import TwinCoverage, build_twin
 
+REFINE_MAX_M = 0.3
+REFINE_MAX_RAD = 0.1
 MOUNT_LEVER_M = 2.0  # a yaw error is compensated when it moves a point this far by more than the fidelity
 STAGES = ("odometry", "timing", "laser", "environment")
 Progress = Callable[[str], None]
@@ -50,6 +53,7 @@ class Where:
     odometry: OdometryDetail | None
     timing: TimingDetail
     heatmap: Heatmap
+    refinement: tuple[float, float] | None = None  # RMS of the per-scan pose corrections (m, rad), if refined
 
     def stage_scores(self) -> list[tuple[str, float, bool]]:
         """(stage, score, significant), most discrepant first; a stage's score is its largest statistic's."""
@@ -89,14 +93,18 @@ def odometry_against(log: Log, twin: SimLog, twin_reference: Trajectory2D | None
 
 
 def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
-          progress: Progress | None = None, calibrate: bool = True) -> Where:
+          progress: Progress | None = None, calibrate: bool = True, refine: bool = False) -> Where:
     """Every stage's statistics of ``log`` against its twin through ``world`` along ``path``.
 
     With a grid world (and ``calibrate``), each statistic's ``spread`` is what the grid's own discretisation
     can make of it: the same statistics between the twin and a twin through the map moved by half a cell
-    (where in its cell a wall is, a map cannot say)."""
+    (where in its cell a wall is, a map cannot say).
+
+    With ``refine`` (for an estimated path, whose scans sit a few centimetres off), each scan's pose is
+    refined against its twin (ICP of the log's scan onto the twin's, environment beams left out) before
+    the laser and environment are measured, after the mount has been fitted from the unrefined poses."""
     say = progress or (lambda _s: None)
-    result = _where(log, world, path, seed, say)
+    result = _where(log, world, path, seed, say, refine)
     if calibrate and isinstance(world, GridWorld):
         say("twin (half a cell over)")
         g = world.grid
@@ -105,7 +113,7 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
                                                                   Pose2D(g.origin.x + h, g.origin.y + h, 0.0)),
                           world.material)
         null_sim, _ = build_twin(log, moved, path, seed=seed)
-        null = _where(to_log(null_sim), world, path, seed, lambda _s: None)
+        null = _where(to_log(null_sim), world, path, seed, lambda _s: None, refine)
         other = {(s.stage, s.name): s.difference for s in null.statistics}
         stats = tuple(replace(s, spread=math.hypot(s.spread, abs(other[(s.stage, s.name)])))
                       if math.isfinite(other.get((s.stage, s.name), math.nan)) else s for s in result.statistics)
@@ -113,7 +121,30 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
     return result
 
 
-def _where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int, say: Progress) -> Where:
+def refine_poses(p: Pair, exclude: NDArray[np.bool_], mount: Pose2D) -> tuple[Trajectory2D, float, float]:
+    """Base poses at ``p``'s scans with each laser pose corrected by ICP of the log's scan onto the twin's
+    (corrections over :data:`REFINE_MAX_M` or :data:`REFINE_MAX_RAD` are taken for failures and not applied),
+    and the RMS of the corrections applied (m, rad)."""
+    from .timing import icp, scan_points
+
+    laser = p.laser_poses.copy()
+    applied = []
+    for k in range(p.scans):
+        a = scan_points(p.twin[k], p.angles, p.range_max)
+        b = scan_points(np.where(exclude[k], np.nan, p.real[k]).astype(np.float32), p.angles, p.range_max)
+        d = icp(a, b, 0.2)
+        if d is None or math.hypot(d[0], d[1]) > REFINE_MAX_M or abs(d[2]) > REFINE_MAX_RAD:
+            continue
+        laser[k] = se2_compose(laser[k], np.array(d))
+        applied.append(d)
+    base = se2_compose(laser, np.broadcast_to(mount.inverse().as_array(), laser.shape))
+    c = np.array(applied) if applied else np.zeros((1, 3))
+    return (Trajectory2D(p.stamps_ns, base, "map"), float(np.sqrt(np.mean(c[:, 0] ** 2 + c[:, 1] ** 2))),
+            float(np.sqrt(np.mean(c[:, 2] ** 2))))
+
+
+def _where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int, say: Progress,
+           refine: bool = False) -> Where:
     say("twin")
     twin, cov = build_twin(log, world, path, seed=seed)
     p = pair(log, twin, world, path)
@@ -144,6 +175,14 @@ def _where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int, sa
         mtwin, _ = build_twin(log, world, cpath, seed=seed, mount=mount_fix)
         lp = pair(log, mtwin, world, cpath)
     hot = hot_beams(lp)
+    refinement = None
+    if refine:
+        say("twin (scan poses refined)")
+        rpath, rms_m, rms_rad = refine_poses(lp, hot | phantom_beams(lp), mount_fix or log.laser_mount)
+        rtwin, _ = build_twin(log, world, rpath, seed=seed, mount=mount_fix)
+        lp = pair(log, rtwin, world, rpath)
+        hot = hot_beams(lp)
+        refinement = (rms_m, rms_rad)
     # what the environment did is not the laser's: hotspots, and returns where the map has nothing
     l_stats, l_detail = laser_statistics(lp, seed, hot | phantom_beams(lp), prior)
     say("environment")
@@ -151,4 +190,4 @@ def _where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int, sa
     say("odometry")
     o_stats, o_detail = odometry_against(log, twin, None, seed)
     stats = tuple(o_stats + t_stats + l_stats + e_stats)
-    return Where(stats, twin, cov, p, comp, mount_fix, l_detail, o_detail, t_detail, heat)
+    return Where(stats, twin, cov, p, comp, mount_fix, l_detail, o_detail, t_detail, heat, refinement)
