@@ -5,7 +5,7 @@ point-to-point ICP, Besl & McKay 1992, from the identity, so odometry cannot bia
 the tau minimising sum_k (dth_scan_k - [th_odo(t_k+1 - tau) - th_odo(t_k - tau)])^2 over a grid of
 +-:data:`MAX_LAG_S`, refined by a parabola through the best three. A positive lag means the scans are
 stamped later than they were measured. Its uncertainty is a block bootstrap over the per-scan terms. It is
-not measured (no statistic) when the scans turn through less than a full circle in all, and it is NaN (not
+not measured (no statistic) when the scans turn through less than a quarter circle in all, and it is NaN (not
 significant) when the best lag lies on the edge of the search.
 
 The twin replays the log's stamps (so its scans pair with the log's), but an ideal simulator's clock is
@@ -33,7 +33,7 @@ LAG_STEP_S = 0.002
 ICP_ITERATIONS = 20
 ICP_MATCH_M = 0.3
 TOL_LAG_S = 0.01  # what ICP on a twin's own scans resolves
-MIN_TURN_RAD = 2 * math.pi  # the scans must turn through a full circle in all for the lag to be measured
+MIN_TURN_RAD = math.pi / 2  # the scans must turn through a quarter circle in all for the lag to be measured
 TOL_JITTER = 0.05  # of the scan period
 TOL_DROPS = 0.002
 

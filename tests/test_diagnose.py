@@ -125,8 +125,7 @@ def test_where_names_the_stage_of_a_withheld_effect(effect: str, stage: str, wor
 
 
 def test_the_mount_and_the_lag_are_measured_not_just_flagged() -> None:
-    sc, sim = _sim("gen-clutter-1", ["mount-offset:x=0.02,y=-0.01,yaw=0.015", "latency:s=0.06"], trial="tour",
-                   laser="360")
+    sc, sim = _sim("mrl-arena", ["mount-offset:x=0.02,y=-0.01,yaw=0.015", "latency:s=0.06"], laser="360")
     r = where(to_log(sim), sc.world, sim.truth)
     by = {s.name: s for s in r.statistics}
     assert by["mount x offset"].real == pytest.approx(0.02, abs=0.004)
