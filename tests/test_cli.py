@@ -138,3 +138,16 @@ def test_score_commands(tmp_path, capsys) -> None:
     assert abs(out["trans_abs_mean"] - 0.25) < 1e-12  # errors 0 and 0.5 m
     assert main(["score-trajectory", str(tmp_path / "t.tum"), "--reference", str(tmp_path / "t.tum")]) == 0
     assert main(["score-trajectory", str(tmp_path / "t.tum")]) == 2
+
+
+def test_every_json_output_is_one_line_of_strict_json(capsys) -> None:
+    """--json prints one line that a line-reading pipeline can parse; NaN is null, not the non-JSON NaN."""
+    import json as _json
+
+    from smokenav.cli.common import print_json
+
+    print_json({"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": 2}})
+    out = capsys.readouterr().out
+    assert out.count("\n") == 1
+    assert _json.loads(out, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c))) == \
+        {"a": None, "b": [1.0, None], "c": {"d": 2}}

@@ -32,6 +32,20 @@ def log_options(args: argparse.Namespace) -> LogOptions:
     return LogOptions(no_return=nr, max_odom_gap_s=args.max_odom_gap)
 
 
+def _strict(obj: Any) -> Any:
+    """NaN and infinities are not JSON: they become null."""
+    import math
+
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_strict(v) for v in obj]
+    return obj
+
+
 def print_json(obj: Any) -> None:
-    json.dump(obj, sys.stdout, indent=2, sort_keys=True, default=str)
+    """``--json`` output: one line of strict JSON (keys sorted; NaN as null), for pipelines that read lines."""
+    json.dump(_strict(obj), sys.stdout, sort_keys=True, default=str, separators=(",", ":"))
     sys.stdout.write("\n")
