@@ -20,7 +20,7 @@ from smokenav.core.log import Log
 from .gap import MapperGap, mapper_gaps, run
 from .reference import CANDIDATES, Reference, resolve
 from .verdict import verdict
-from .where import Where, odometry_against, where
+from .where import STAMP_STATISTICS, Where, odometry_against, where
 
 SCHEMA = "smokenav.diagnosis"
 SCHEMA_VERSION = 1
@@ -109,7 +109,7 @@ def _with_estimate_spread(log: Log, w: Where, ref: Reference, seed: int, say: Ca
                refine=True)
     other = {(s.stage, s.name): s for s in w2.statistics}
     stats = tuple(replace(s, spread=math.hypot(s.spread, s.difference - other[(s.stage, s.name)].difference))
-                  if s.stage != "odometry" and (s.stage, s.name) in other
+                  if s.stage != "odometry" and s.name not in STAMP_STATISTICS and (s.stage, s.name) in other
                   and math.isfinite(other[(s.stage, s.name)].difference) else s for s in w.statistics)
     return replace(w, statistics=stats)
 

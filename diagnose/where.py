@@ -37,6 +37,7 @@ from .twin import TwinCoverage, build_twin
 REFINE_MAX_M = 0.3
 REFINE_MAX_RAD = 0.1
 MOUNT_LEVER_M = 2.0  # a yaw error is compensated when it moves a point this far by more than the fidelity
+STAMP_STATISTICS = frozenset({"scan stamp jitter", "bunched scans", "dropped scans"})
 STAGES = ("odometry", "timing", "laser", "environment")
 Progress = Callable[[str], None]
 
@@ -114,7 +115,8 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
                           world.material)
         null_sim, _ = build_twin(log, moved, path, seed=seed)
         null = _where(to_log(null_sim), world, path, seed, lambda _s: None, refine)
-        other = {(s.stage, s.name): s.difference for s in null.statistics}
+        # statistics of the stamps alone do not involve the world (the null log replays the log's stamps)
+        other = {(s.stage, s.name): s.difference for s in null.statistics if s.name not in STAMP_STATISTICS}
         stats = tuple(replace(s, spread=math.hypot(s.spread, abs(other[(s.stage, s.name)])))
                       if math.isfinite(other.get((s.stage, s.name), math.nan)) else s for s in result.statistics)
         result = replace(result, statistics=stats)
