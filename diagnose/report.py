@@ -141,7 +141,8 @@ def write_report(d: Diagnosis, out: Path, twin_bag: bool = True) -> dict[str, Pa
     paths = {"json": atomic_write_text(out / "diagnosis.json", json.dumps(obj, indent=2, sort_keys=True) + "\n")}
     if twin_bag:
         bag_format = "ros2" if d.log.format == "ros2" else "ros1"
-        paths["twin"] = write_simulation(encode_like(d.where.twin, d.log), out / "twin.bag", bag_format)["bag"]
+        name = "twin" if bag_format == "ros2" else "twin.bag"  # a ROS2 bag is a folder
+        paths["twin"] = write_simulation(encode_like(d.where.twin, d.log), out / name, bag_format)["bag"]
     figs = _figures(d, out)
     md = ["# Sim-to-real diagnosis", "",
           (f"Log `{obj['log']['path']}`: {obj['log']['scans']} scans over {obj['log']['duration_s']:.1f} s. "

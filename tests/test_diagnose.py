@@ -253,3 +253,19 @@ def test_without_ground_truth_the_estimate_is_named_and_its_uncertainty_given() 
     lag = next(s for s in obj["stages"][0]["statistics"] if s["name"] == "scan-odometry lag")
     assert lag["difference"] == pytest.approx(0.12, abs=0.03)
     assert lag["reference_spread"] is not None
+
+
+def test_a_ros2_log_gets_a_ros2_twin(tmp_path) -> None:
+    from smokenav.diagnose.diagnosis import diagnose
+    from smokenav.diagnose.report import write_report
+
+    sim = simulate_trial("mrl-arena", None, ["range-bias:bias=0.03"], drive_params=DriveParams(max_duration_s=20.0),
+                         sensors=RobotSensors(sonar=None))
+    bag = write_simulation(sim, tmp_path / "r2", "ros2")["bag"]
+    log = open_log(str(bag))
+    assert log.format == "ros2"
+    d = diagnose(log, world="mrl-arena", mappers=())
+    assert d.as_dict()["stages"][0]["name"] == "laser"
+    paths = write_report(d, tmp_path / "out")
+    tw = open_log(str(paths["twin"]))
+    assert tw.format == "ros2" and len(tw) == len(d.where.twin.scans)

@@ -33,7 +33,8 @@ def register(sub: Any) -> None:
     p.add_argument("-o", "--output", type=Path, metavar="DIR", help="folder for the diagnosis")
     p.add_argument("--overwrite", action="store_true", help="replace the files of an existing DIR")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and the mappers (default 0)")
-    p.add_argument("--no-twin-bag", action="store_true", help="do not write the ideal twin as DIR/twin.bag")
+    p.add_argument("--no-twin-bag", action="store_true",
+                   help="do not write the ideal twin (DIR/twin.bag, or the ROS2 folder DIR/twin)")
     p.add_argument("--json", action="store_true", help="print diagnosis.json as one line")
     add_data_option(p)
     add_log_options(p)
