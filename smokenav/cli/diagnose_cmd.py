@@ -19,6 +19,7 @@ def register(sub: Any) -> None:
                     "the environment; run each mapper on both and report the gap. Without ground truth the path "
                     "and map are estimated by the most self-consistent mapper, and the report says which. "
                     "Writes DIR/diagnosis.json, DIR/report.md, DIR/index.html, figures, and the ideal twin as DIR/twin.bag "
+                    "(ROS2: the folder DIR/twin) "
                     "(same format and no-return encoding as LOG) with its map and true path.",
         epilog="Examples: smokenav diagnose run.bag --world r32-arena -o diag/;  smokenav diagnose intel -o diag/ "
                "(no ground truth: estimated).  The JSON schema is in docs/diagnosis-schema.md.")
