@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from smokenav.datasets.sim.effects import parse_effect
 from smokenav.datasets.sim.gridworld import GridWorld
 from smokenav.datasets.sim.simulate import to_log
 
@@ -19,8 +20,10 @@ from smokenav.core.log import Log
 
 from .gap import MapperGap, mapper_gaps, run
 from .reference import CANDIDATES, Reference, resolve
+from .twin import build_twin
 from .verdict import verdict
 from .where import STAMP_STATISTICS, Where, odometry_against, where
+from .which import Ranked, rank
 
 SCHEMA = "smokenav.diagnosis"
 SCHEMA_VERSION = 1
@@ -35,6 +38,8 @@ class Diagnosis:
     gaps: tuple[MapperGap, ...]
     verdict: tuple[str, ...]
     seed: int
+    effects: tuple[Ranked, ...] = ()
+    gaps_after_top: tuple[MapperGap, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         w = self.where
@@ -71,11 +76,22 @@ class Diagnosis:
                      "fidelity": {"range_m": fid.range_m, "noise_m": fid.noise_m, "rate": fid.rate,
                                   "edge_rate": fid.edge_rate}},
             "stages": stages,
-            "gap": {m.mapper: m.as_dict() for m in self.gaps},
+            "gap": {m.mapper: {**m.as_dict(), **self._after(m)} for m in self.gaps},
+            "effects": [r.as_dict() for r in self.effects],
             "environment_hotspots": w.heatmap.hotspots(),
             "verdict": list(self.verdict),
             "seed": self.seed,
         }
+
+
+    def _after(self, before: MapperGap) -> dict[str, Any]:
+        """The gap once the top effect is simulated in the twin, and the share of it closed."""
+        after = next((g for g in self.gaps_after_top if g.mapper == before.mapper), None)
+        if after is None or after.metric != before.metric or not math.isfinite(before.gap):
+            return {"after_top": None, "closed_top": None}
+        a = before.log - after.twin
+        closed = 1.0 - abs(a) / abs(before.gap) if before.gap else None
+        return {"after_top": _f(a), "closed_top": _f(closed)}
 
 
 def _f(x: float | None) -> float | None:
@@ -150,4 +166,18 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
     if ref.estimate is not None and len(ref.estimate.consistency) > 1:
         w = _with_estimate_spread(log, w, ref, seed, say)
     ranked = w.stage_scores()
-    return Diagnosis(log, ref, w, tuple(gaps), tuple(verdict(w.statistics, ranked)), seed)
+    say("which effect")
+    effects = tuple(rank(log, ref.world, ref.path, w, seed, say))
+    after: list[MapperGap] = []
+    lines = list(verdict(w.statistics, ranked))
+    if effects and effects[0].share > 0:
+        top = effects[0]
+        lines.append(f"which: {top.candidate.spec} explains {top.share:.0%} of the discrepancy")
+        if mappers:
+            say(f"mappers on the twin with {top.candidate.name}")
+            effected, _ = build_twin(log, ref.world, ref.path, (parse_effect(top.candidate.spec),), seed=seed + 1)
+            after = mapper_gaps(mappers, log, to_log(effected), truth_traj if truth_traj is not None else ref.path,
+                                effected.truth, ref.world_map, None, rel, twin_rel, seed, runs, None,
+                                prefer=("relations_m", "ate_m", "knn_cells") if truth_traj is None else
+                                ("ate_m", "relations_m", "knn_cells"))
+    return Diagnosis(log, ref, w, tuple(gaps), tuple(lines), seed, effects, tuple(after))

@@ -168,14 +168,26 @@ def write_report(d: Diagnosis, out: Path, twin_bag: bool = True) -> dict[str, Pa
             md.append(f"| {st['name']} | {s['name']} | {fmt(s['real'] or 0.0, s['unit'])} | "
                       f"{fmt(s['twin'] or 0.0, s['unit'])} | {fmt(s['difference'] or 0.0, s['unit'])}{cis} | "
                       f"{fmt(s['tolerance'] or 0.0, s['unit'])} | {s['score']:.1f}{mark} |")
-    md += ["", "## Mappers", "", "| mapper | metric | log | twin | gap | gap opens at |", "|---|---|---|---|---|---|"]
+    if obj["effects"]:
+        md += ["", "## Which effect", "",
+               "Each candidate effect's parameters are estimated from the statistics, simulated in the twin, and "
+               "measured against the ideal twin as the log was; *explains* is the share of the total discrepancy it "
+               "removes.", "", "| effect | parameters (95 % CI) | explains |", "|---|---|---|"]
+        for e in obj["effects"]:
+            ps = ", ".join(f"{k} = {v:.4g} ({e['ci'][k][0]:.4g} … {e['ci'][k][1]:.4g})" if k in e["ci"]
+                           else f"{k} = {v:.4g}" for k, v in e["params"].items()) or "(none)"
+            md.append(f"| {e['name']} | {ps} | {e['share']:.0%} |")
+    md += ["", "## Mappers", "", "| mapper | metric | log | twin | gap | gap opens at | gap with the top effect | "
+           "closed |", "|---|---|---|---|---|---|---|---|"]
     for name, g in obj["gap"].items():
         if g["error"]:
-            md.append(f"| {name} | failed: {g['error']} | | | | |")
+            md.append(f"| {name} | failed: {g['error']} | | | | | | |")
             continue
         f3 = lambda v: "n/a" if v is None else f"{v:.3f}"
         opens = "never" if g["opens_at_s"] is None else f"{g['opens_at_s']:.0f} s"
-        md.append(f"| {name} | {g['metric']} | {f3(g['log'])} | {f3(g['twin'])} | {f3(g['gap'])} | {opens} |")
+        closed = "n/a" if g["closed_top"] is None else f"{g['closed_top']:.0%}"
+        md.append(f"| {name} | {g['metric']} | {f3(g['log'])} | {f3(g['twin'])} | {f3(g['gap'])} | {opens} | "
+                  f"{f3(g['after_top'])} | {closed} |")
     if obj["environment_hotspots"]:
         md += ["", "## Environment hotspots", "", "| x (m) | y (m) | in front | through | returns |",
                "|---|---|---|---|---|"]

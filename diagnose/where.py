@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
+from smokenav.datasets.sim.effects import Effect
 from smokenav.datasets.sim.gridworld import GridWorld
 from smokenav.datasets.sim.simulate import SimLog, to_log
 from smokenav.datasets.sim.world import World
@@ -94,7 +95,8 @@ def odometry_against(log: Log, twin: SimLog, twin_reference: Trajectory2D | None
 
 
 def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
-          progress: Progress | None = None, calibrate: bool = True, refine: bool = False) -> Where:
+          progress: Progress | None = None, calibrate: bool = True, refine: bool = False,
+          effects: tuple[Effect, ...] = ()) -> Where:
     """Every stage's statistics of ``log`` against its twin through ``world`` along ``path``.
 
     With a grid world (and ``calibrate``), each statistic's ``spread`` is what the grid's own discretisation
@@ -105,7 +107,7 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
     refined against its twin (ICP of the log's scan onto the twin's, environment beams left out) before
     the laser and environment are measured, after the mount has been fitted from the unrefined poses."""
     say = progress or (lambda _s: None)
-    result = _where(log, world, path, seed, say, refine)
+    result = _where(log, world, path, seed, say, refine, effects)
     if calibrate and isinstance(world, GridWorld):
         say("twin (half a cell over)")
         g = world.grid
@@ -113,8 +115,8 @@ def where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int = 0,
         moved = GridWorld(f"{world.name}-half-cell", OccupancyGrid(g.prob, g.resolution,
                                                                   Pose2D(g.origin.x + h, g.origin.y + h, 0.0)),
                           world.material)
-        null_sim, _ = build_twin(log, moved, path, seed=seed)
-        null = _where(to_log(null_sim), world, path, seed, lambda _s: None, refine)
+        null_sim, _ = build_twin(log, moved, path, effects, seed=seed)
+        null = _where(to_log(null_sim), world, path, seed, lambda _s: None, refine, effects)
         # statistics of the stamps alone do not involve the world (the null log replays the log's stamps)
         other = {(s.stage, s.name): s.difference for s in null.statistics if s.name not in STAMP_STATISTICS}
         stats = tuple(replace(s, spread=math.hypot(s.spread, abs(other[(s.stage, s.name)])))
@@ -146,9 +148,9 @@ def refine_poses(p: Pair, exclude: NDArray[np.bool_], mount: Pose2D) -> tuple[Tr
 
 
 def _where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int, say: Progress,
-           refine: bool = False) -> Where:
+           refine: bool = False, effects: tuple[Effect, ...] = ()) -> Where:
     say("twin")
-    twin, cov = build_twin(log, world, path, seed=seed)
+    twin, cov = build_twin(log, world, path, effects, seed=seed)
     p = pair(log, twin, world, path)
     tlog = to_log(twin)
     say("timing")
@@ -160,7 +162,7 @@ def _where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int, sa
     if lag is not None and lag.significant and math.isfinite(lag.difference):
         comp = lag.difference
         say("twin (lag-compensated)")
-        ctwin, _ = build_twin(log, world, shifted(path, comp), seed=seed)
+        ctwin, _ = build_twin(log, world, shifted(path, comp), effects, seed=seed)
         lp = pair(log, ctwin, world, shifted(path, comp))
     say("laser")
     # a mis-mounted laser disturbs every beam: fit it robustly first and compensate, so that its far
@@ -174,14 +176,14 @@ def _where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int, sa
         prior = (dx, dy, dyaw)
         say("twin (mount-compensated)")
         cpath = shifted(path, comp)
-        mtwin, _ = build_twin(log, world, cpath, seed=seed, mount=mount_fix)
+        mtwin, _ = build_twin(log, world, cpath, effects, seed=seed, mount=mount_fix)
         lp = pair(log, mtwin, world, cpath)
     hot = hot_beams(lp)
     refinement = None
     if refine:
         say("twin (scan poses refined)")
         rpath, rms_m, rms_rad = refine_poses(lp, hot | phantom_beams(lp), mount_fix or log.laser_mount)
-        rtwin, _ = build_twin(log, world, rpath, seed=seed, mount=mount_fix)
+        rtwin, _ = build_twin(log, world, rpath, effects, seed=seed, mount=mount_fix)
         lp = pair(log, rtwin, world, rpath)
         hot = hot_beams(lp)
         refinement = (rms_m, rms_rad)

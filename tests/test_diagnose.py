@@ -269,3 +269,29 @@ def test_a_ros2_log_gets_a_ros2_twin(tmp_path) -> None:
     paths = write_report(d, tmp_path / "out")
     tw = open_log(str(paths["twin"]))
     assert tw.format == "ros2" and len(tw) == len(d.where.twin.scans)
+
+
+@pytest.mark.parametrize(("effect", "expect"), [
+    ("latency:s=0.08", {"s": 0.08}),
+    ("odom-systematic:Ed=1.006,Eb=1.02", {"Ed": 1.006, "Eb": 1.02}),
+    ("range-noise:sigma0=0.015,sigma1=0.003", {"sigma0": 0.015, "sigma1": 0.003}),
+])
+def test_which_recovers_a_known_effect_and_its_parameters(effect: str, expect: dict[str, float]) -> None:
+    """The withheld effect is the top candidate, its parameters are recovered (within 10 % of the effect's size,
+    half the 20 % the issue asks as a median; sigma1 within 40 %: a slope over a few metres of range), and
+    simulating it removes most of the discrepancy."""
+    from smokenav.diagnose.which import rank
+
+    sc, sim = _sim("mrl-arena", [effect], seconds=60.0)
+    log = to_log(sim)
+    w = where(log, sc.world, sim.truth)
+    ranked = rank(log, sc.world, sim.truth, w)
+    top = ranked[0]
+    assert top.candidate.name == effect.partition(":")[0]
+    for k, v in expect.items():
+        size = abs(v - 1.0) if k in ("Ed", "Eb") else abs(v)
+        tol = 0.4 if k == "sigma1" else 0.1
+        assert abs(top.candidate.params[k] - v) <= tol * size, (k, top.candidate.params)
+        lo, hi = top.candidate.ci[k]
+        assert lo <= top.candidate.params[k] <= hi
+    assert top.share > 0.8

@@ -50,7 +50,8 @@ class SimConfig:
 @dataclass(frozen=True, eq=False)
 class Schedule:
     """When each sensor samples (s after ``start_ns``), for replaying a real log's own stamps; without one the
-    simulator samples at the sensors' rates from ``START_NS``."""
+    simulator samples at the sensors' rates from ``START_NS``. ``scan_t`` are the scans' header stamps (a
+    latency effect measures each scan that much before its stamp)."""
 
     start_ns: int
     scan_t: NDArray[np.float64]
@@ -128,7 +129,8 @@ def simulate(world: World | GridWorld, motion: Motion, smoke: tuple[SmokeZone, .
     sweep = (geom.beams - 1) * geom.time_increment
 
     # --- laser -------------------------------------------------------------
-    scan_t = _times(motion.duration - sweep, lp.rate_hz, 0.05) if schedule is None else schedule.scan_t
+    # a schedule gives the scans' header stamps; with latency they were measured that much earlier
+    scan_t = _times(motion.duration - sweep, lp.rate_hz, 0.05) if schedule is None else schedule.scan_t - latency
     scans: list[LaserScan] = []
     beam_dt = np.arange(geom.beams) * geom.time_increment if distort else np.zeros(geom.beams)
     for tk in scan_t:

@@ -1,0 +1,197 @@
+"""Which catalogue effect explains the gap: direct estimates from the stage statistics, each tried in the twin.
+
+Every stage statistic that differs significantly is turned into the parameters of the catalogue effect that
+produces it, in the effect's own units:
+
+- ``odom-systematic``: UMBmark (Borenstein & Feng 1996) to first order, the heading drift per metre c is
+  -(Ed - 1) / (2 b) and the rotation scale error k is Eb - 1, with b the nominal half axle;
+- ``latency``: the scan-odometry lag (a positive lag; the catalogue has no effect for scans stamped early);
+- ``motion-distortion``: a sweep skew near one;
+- ``range-bias``, ``mount-offset``: the joint laser fit's bias, scale and mount;
+- ``range-noise``: sigma(r) = sigma0 + sigma1 r fitted to the noise by range;
+- ``dropout``: the frontal dropout rate, and the grazing excess over the mean of the catalogue's ramp
+  (0 at its 70 degree onset, 1 at 90 degrees) across the twin's grazing hits;
+- ``mixed-pixels``: the mixed-pixel rate at depth edges over the share of the catalogue's uniformly weighted
+  mixed pixels the statistic counts (0.6).
+
+The confidence interval of a parameter is the statistic's 95 % interval carried through the same formula.
+Each candidate is then simulated in a twin, whose statistics against the ideal twin are measured exactly as
+the log's were (so a noise effect is compared as noise, not subtracted), and the candidates are ranked by how
+much of the total discrepancy (the sum of the statistics' scores) each leaves unexplained. This is the direct estimate only: refining it by simulation-based optimisation is the next step.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from smokenav.datasets.sim.effects import parse_effect
+from smokenav.datasets.sim.gridworld import GridWorld
+from smokenav.datasets.sim.world import World
+
+from smokenav.core.log import Log
+from smokenav.core.trajectory import Trajectory2D
+
+from .compare import Statistic
+from .where import Where, where
+
+HALF_AXLE_M = 0.1905  # the P3-DX's; the effect's own default
+MIXED_COUNTED = 0.6  # share of the catalogue's mixed pixels that the statistic counts (margin 20 % each side)
+
+
+@dataclass(frozen=True, slots=True)
+class Candidate:
+    name: str  # as `smokenav simulate --list-effects` prints it
+    params: dict[str, float]
+    ci: dict[str, tuple[float, float]]
+    source: tuple[str, ...]  # the statistics it comes from
+
+    @property
+    def spec(self) -> str:
+        body = ",".join(f"{k}={v:.6g}" for k, v in self.params.items())
+        return f"{self.name}:{body}" if body else self.name
+
+
+@dataclass(frozen=True, eq=False)
+class Ranked:
+    candidate: Candidate
+    discrepancy_before: float
+    discrepancy_after: float
+    stages_after: list[tuple[str, float, bool]] = field(default_factory=list)
+
+    @property
+    def share(self) -> float:
+        return (self.discrepancy_before - self.discrepancy_after) / self.discrepancy_before \
+            if self.discrepancy_before > 0 else 0.0
+
+    def as_dict(self) -> dict[str, object]:
+        c = self.candidate
+        return {"name": c.name, "params": c.params, "ci": {k: list(v) for k, v in c.ci.items()},
+                "share": self.share, "source": list(c.source), "discrepancy_after": self.discrepancy_after}
+
+
+def discrepancy(stats: tuple[Statistic, ...]) -> float:
+    """The total discrepancy: the sum of the statistics' scores (each in standard errors beyond tolerance)."""
+    return float(sum(s.score for s in stats if math.isfinite(s.score)))
+
+
+def _by(w: Where) -> dict[str, Statistic]:
+    return {s.name: s for s in w.statistics}
+
+
+def _mean_grazing_ramp(w: Where, onset_deg: float = 70.0) -> float:
+    """The mean of the catalogue's dropout ramp (0 at ``onset_deg``, 1 at 90 degrees) over the twin's hits at or
+    beyond the onset: the grazing excess is p_grazing times it."""
+    p = w.pair
+    inc = np.degrees(np.arccos(np.clip(p.cos_incidence[p.twin_hit()], 0.0, 1.0)))
+    g = inc[inc >= onset_deg]
+    return float(np.clip(((g - onset_deg) / (90.0 - onset_deg)).mean(), 1e-3, 1.0)) if g.size else 0.5
+
+
+def candidates(w: Where) -> list[Candidate]:
+    """Direct estimates of the catalogue effects the significant statistics point at."""
+    s = _by(w)
+    out: list[Candidate] = []
+
+    def sig(name: str) -> bool:
+        return name in s and s[name].significant and math.isfinite(s[name].difference)
+
+    def ci(st: Statistic, f: Callable[[float], float]) -> tuple[float, float]:
+        a, b = f(st.ci_low), f(st.ci_high)
+        return (min(a, b), max(a, b))
+
+    if sig("heading drift per metre") or sig("rotation scale error"):
+        c, k = s["heading drift per metre"], s["rotation scale error"]
+        out.append(Candidate("odom-systematic", {"Ed": 1.0 - 2 * HALF_AXLE_M * c.difference,
+                                                 "Eb": 1.0 + k.difference},
+                             {"Ed": ci(c, lambda v: 1.0 - 2 * HALF_AXLE_M * v), "Eb": ci(k, lambda v: 1.0 + v)},
+                             ("heading drift per metre", "rotation scale error")))
+    if sig("scan-odometry lag") and s["scan-odometry lag"].difference > 0:
+        lag = s["scan-odometry lag"]
+        out.append(Candidate("latency", {"s": lag.difference}, {"s": ci(lag, lambda v: v)}, ("scan-odometry lag",)))
+    if sig("sweep skew") and s["sweep skew"].difference > 0.5:
+        out.append(Candidate("motion-distortion", {}, {}, ("sweep skew",)))
+    fit = w.laser.fit
+    if sig("range bias") or sig("range scale error"):
+        b, sc = s["range bias"], s["range scale error"]
+        out.append(Candidate("range-bias", {"bias": fit[0], "scale": 1.0 + fit[1]},
+                             {"bias": ci(b, lambda v: v), "scale": ci(sc, lambda v: 1.0 + v)},
+                             ("range bias", "range scale error")))
+    if any(sig(n) for n in ("mount x offset", "mount y offset", "mount yaw offset")):
+        names = ("mount x offset", "mount y offset", "mount yaw offset")
+        out.append(Candidate("mount-offset", {"x": fit[2], "y": fit[3], "yaw": fit[4]},
+                             {k: ci(s[n], lambda v: v) for k, n in zip(("x", "y", "yaw"), names, strict=True)},
+                             names))
+    if sig("range noise sigma") and len(w.laser.sigma_by_range) >= 1:
+        bins = w.laser.sigma_by_range
+        r = np.array([(lo + min(hi, 2 * lo + 2)) / 2 for lo, hi, _, _ in bins])
+        sg = np.array([x for _, _, x, _ in bins])
+        wts = np.array([n for *_, n in bins], dtype=float)
+        if r.size >= 2:
+            A = np.column_stack((np.ones_like(r), r)) * np.sqrt(wts)[:, None]
+            s0, s1 = np.linalg.lstsq(A, sg * np.sqrt(wts), rcond=None)[0]
+        else:
+            s0, s1 = float(sg[0]), 0.0
+        s0, s1 = max(float(s0), 0.0), max(float(s1), 0.0)
+        n = s["range noise sigma"]
+        scale = (lambda v: v / n.real) if n.real > 0 else (lambda v: 1.0)
+        out.append(Candidate("range-noise", {"sigma0": s0, "sigma1": s1},
+                             {"sigma0": ci(n, lambda v: s0 * scale(v)), "sigma1": ci(n, lambda v: s1 * scale(v))},
+                             ("range noise sigma",)))
+    if sig("dropout rate") or sig("grazing dropout excess"):
+        d, g = s["dropout rate"], s["grazing dropout excess"]
+        frontal = next((rate for lo, _, rate, _, _ in w.laser.dropout_by_incidence if lo == 0.0), d.real)
+        ramp = _mean_grazing_ramp(w)
+        inv = lambda v: float(np.clip(v / ramp, 0.0, 1.0))
+        rel = (lambda v: float(np.clip(frontal * v / d.real, 0, 1))) if d.real > 0 else (lambda v: frontal)
+        out.append(Candidate("dropout", {"p": float(np.clip(frontal, 0.0, 1.0)), "p_grazing": inv(g.difference)},
+                             {"p": ci(d, rel), "p_grazing": ci(g, inv)},
+                             ("dropout rate", "grazing dropout excess")))
+    if sig("mixed-pixel rate at depth edges"):
+        m = s["mixed-pixel rate at depth edges"]
+        # the effect draws the mixing weight uniformly: 60 % of mixed beams land over 20 % of the jump from
+        # both sides, which is what the statistic counts
+        inv = lambda v: float(np.clip(v / MIXED_COUNTED, 0.0, 1.0))
+        out.append(Candidate("mixed-pixels", {"p": inv(m.difference)}, {"p": ci(m, inv)},
+                             ("mixed-pixel rate at depth edges",)))
+    for c in out:
+        parse_effect(c.spec)  # every candidate is a valid catalogue spec
+    return out
+
+
+def remaining(real: tuple[Statistic, ...], simulated: tuple[Statistic, ...]) -> float:
+    """The discrepancy left when the twin carries an effect: per statistic, the log's difference from the ideal
+    twin against the effected twin's difference from it, beyond the tolerance, in their joint standard error."""
+    sim = {(s.stage, s.name): s for s in simulated}
+    total = 0.0
+    for r in real:
+        e = sim.get((r.stage, r.name))
+        if e is None or not math.isfinite(r.difference):
+            total += r.score if math.isfinite(r.score) else 0.0
+            continue
+        d = abs(r.difference - (e.difference if math.isfinite(e.difference) else 0.0))
+        excess = max(0.0, d - r.tolerance)
+        se = math.sqrt(r.se**2 + (e.se if math.isfinite(e.se) else 0.0) ** 2 + (r.tolerance / 10) ** 2 + r.spread**2)
+        total += excess / max(se, 1e-12) if excess > 0 else 0.0
+    return total
+
+
+def rank(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, seed: int = 0,
+         progress: Callable[[str], None] | None = None) -> list[Ranked]:
+    """Each candidate simulated in the twin, measured against the ideal twin exactly as the log was, and
+    compared with the log's figures; most explanatory (least discrepancy left) first."""
+    from smokenav.datasets.sim.simulate import to_log
+
+    from .twin import build_twin
+
+    say = progress or (lambda _s: None)
+    before = discrepancy(w.statistics)
+    out = []
+    for c in candidates(w):
+        say(f"twin with {c.name}")
+        effected, _ = build_twin(log, world, path, (parse_effect(c.spec),), seed=seed + 1)
+        w2 = where(to_log(effected), world, path, seed=seed)
+        out.append(Ranked(c, before, remaining(w.statistics, w2.statistics), w2.stage_scores()))
+    return sorted(out, key=lambda r: r.discrepancy_after)
