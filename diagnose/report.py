@@ -170,15 +170,15 @@ def write_report(d: Diagnosis, out: Path, twin_bag: bool = True) -> dict[str, Pa
                       f"{fmt(s['tolerance'] or 0.0, s['unit'])} | {s['score']:.1f}{mark} |")
     if obj["effects"]:
         md += ["", "## Which effect", "",
-               "Each candidate effect's parameters are estimated from the statistics, simulated in the twin, and "
+               ("Each candidate effect's parameters are estimated from the statistics, simulated in the twin, and "
                "measured against the ideal twin as the log was; *explains* is the share of the total discrepancy it "
-               "removes.", "", "| effect | parameters (95 % CI) | explains |", "|---|---|---|"]
+               "removes."), "", "| effect | parameters (95 % CI) | explains |", "|---|---|---|"]
         for e in obj["effects"]:
             ps = ", ".join(f"{k} = {v:.4g} ({e['ci'][k][0]:.4g} … {e['ci'][k][1]:.4g})" if k in e["ci"]
                            else f"{k} = {v:.4g}" for k, v in e["params"].items()) or "(none)"
             md.append(f"| {e['name']} | {ps} | {e['share']:.0%} |")
-    md += ["", "## Mappers", "", "| mapper | metric | log | twin | gap | gap opens at | gap with the top effect | "
-           "closed |", "|---|---|---|---|---|---|---|---|"]
+    md += ["", "## Mappers", "", ("| mapper | metric | log | twin | gap | gap opens at | gap with the top effect | "
+           "closed |"), "|---|---|---|---|---|---|---|---|"]
     for name, g in obj["gap"].items():
         if g["error"]:
             md.append(f"| {name} | failed: {g['error']} | | | | | | |")
