@@ -6,7 +6,7 @@ normal), cast once more from the same laser poses so the simulator need not keep
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,6 +56,7 @@ class Pair:
     scan_period_s: float
     time_increment: float  # s between beams (0: unknown)
     laser_velocity: NDArray[np.float64]  # (N, 3) of the laser along the path, map frame (m/s, rad/s)
+    _edges: dict[float, tuple[NDArray[np.bool_], NDArray[np.bool_]]] = field(default_factory=dict, repr=False)
 
     @property
     def scans(self) -> int:
@@ -69,6 +70,14 @@ class Pair:
                     & (r < self.range_max))
 
     def depth_edges(self, jump_m: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """See :meth:`_depth_edges`; computed once per pair and jump (the laser and environment stages, the
+        hotspots and the phantoms all ask)."""
+        key = float(jump_m)
+        if key not in self._edges:
+            self._edges[key] = self._depth_edges(key)
+        return self._edges[key]
+
+    def _depth_edges(self, jump_m: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
         """Between neighbouring beams (N, B-1): occlusion edges of the twin (both hit, ranges ``jump_m`` apart,
         and the step from one hit point to the other leaves both surfaces, more than 30 degrees off each: so
         neither a smooth wall seen at grazing incidence, whose neighbouring ranges also differ a lot, nor a

@@ -72,14 +72,14 @@ def shifted(path: Trajectory2D, lag_s: float) -> Trajectory2D:
     return Trajectory2D(path.stamps_ns + round(lag_s * 1e9), path.poses, path.frame_id)
 
 
-def odometry_against(log: Log, twin: SimLog, twin_reference: Trajectory2D | None, seed: int
-                     ) -> tuple[list[Statistic], OdometryDetail | None]:
+def odometry_against(log: Log, twin: SimLog, twin_reference: Trajectory2D | None, seed: int,
+                     twin_log: Log | None = None) -> tuple[list[Statistic], OdometryDetail | None]:
     """Odometry of the log against the reference path, and of the twin against ``twin_reference``: the twin's
     true path (None) when the reference is a truth, or the estimating mapper's path on the twin when the
     reference is itself an estimate, so that both carry the same mapper's errors. Segment increments do not
     depend on the frame, so the paths need no alignment."""
     odo_r, ok_r, _ = log.odometry_at_scans()
-    tlog = to_log(twin)
+    tlog = twin_log if twin_log is not None else to_log(twin)
     odo_t, ok_t, _ = tlog.odometry_at_scans()
     stamps = np.array([s.stamp_ns for s in twin.scans], dtype=np.int64)
     ref = twin.truth.poses
@@ -192,6 +192,6 @@ def _where(log: Log, world: World | GridWorld, path: Trajectory2D, seed: int, sa
     say("environment")
     e_stats, heat = environment_statistics(lp, seed, hot)
     say("odometry")
-    o_stats, o_detail = odometry_against(log, twin, None, seed)
+    o_stats, o_detail = odometry_against(log, twin, None, seed, tlog)
     stats = tuple(o_stats + t_stats + l_stats + e_stats)
     return Where(stats, twin, cov, p, comp, mount_fix, l_detail, o_detail, t_detail, heat, refinement)
