@@ -19,6 +19,7 @@ import pandas as pd
 from smokenav.core.io import atomic_write_text
 
 from . import figures
+from .paired import paired
 from .published import RELATIONS_TRANS_M, STUDY_CPU_LOAD, STUDY_KNN_CELLS
 
 
@@ -235,6 +236,31 @@ def write_report(results: Path, out: Path) -> Path:
     return out / "index.html"
 
 
+def _paired_chains(ok: pd.DataFrame) -> pd.DataFrame:
+    """Every filter chain against the mapper alone and against each other chain, paired by seed."""
+    rows = []
+    for (ds, m), g in ok.groupby(["dataset", "mapper_label"], sort=False):
+        chains = list(dict.fromkeys(str(f) for f in g["filters"]))
+        chains.sort(key=lambda f: f != "-")
+        for i, fa in enumerate(chains):
+            for fb in chains[i + 1:]:
+                for value in ("knn_error_cells", "ate_rmse_m"):
+                    if value not in g:
+                        continue
+                    va = g[g["filters"].astype(str) == fa].groupby("seed")[value].mean()
+                    vb = g[g["filters"].astype(str) == fb].groupby("seed")[value].mean()
+                    both = va.index.intersection(vb.index)
+                    if len(both) < 2:
+                        continue
+                    c = paired(va[both].to_numpy(), vb[both].to_numpy())
+                    rows.append({"dataset": ds, "mapper": m, "A": "alone" if fa == "-" else fa, "B": fb,
+                                 "value": value, "seeds": c.n, "mean_A": c.mean_a, "mean_B": c.mean_b,
+                                 "B_minus_A": c.diff, "ci95": f"[{c.lo:.3g}, {c.hi:.3g}]",
+                                 "B_over_A": c.ratio, "wins_losses": f"{c.wins}/{c.losses}", "wilcoxon_p": c.p_value,
+                                 "B_is": c.verdict})
+    return pd.DataFrame(rows).set_index("dataset") if rows else pd.DataFrame()
+
+
 def _smoke_section(r: _Report, ok: pd.DataFrame, results: Path, fig_dir: Path) -> None:
     """The SmokeNav layer: each mapper behind each filter chain, maps side by side, the density trace
     with the beams the layer replaced or dropped, and the layer's CPU per scan."""
@@ -253,6 +279,13 @@ def _smoke_section(r: _Report, ok: pd.DataFrame, results: Path, fig_dir: Path) -
                                                     if len(base) and f != "-" and "ate_rmse_m" in base else math.nan)})
     tab = pd.DataFrame(rows).set_index("dataset")
     r.table("smoke_layer", tab, "kNN map error (cells) and ATE (m) per filter chain, mean over seeds")
+    pairs = _paired_chains(ok)
+    if len(pairs):
+        r.para("Paired by seed (the same seed gives the same simulated noise to every chain): the mean difference "
+               "B − A with its 95 % bootstrap interval over seeds and the Wilcoxon signed-rank p. 'better' and "
+               "'worse' need the interval to exclude zero; 'no difference' means these seeds cannot tell A and B "
+               "apart, whatever the means say.")
+        r.table("smoke_layer_paired", pairs, "filter chains compared pairwise, per dataset and mapper (lower is better)")
     cpu: dict[str, list[np.ndarray]] = {}
     traces: dict[str, dict[str, pd.DataFrame]] = {}
     for _, row in ok[ok["filters"].astype(str) != "-"].iterrows():
