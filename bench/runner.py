@@ -28,7 +28,7 @@ from smokenav.core.io import atomic_write_text
 from .isolate import run_isolated
 from .keys import code_version, file_identity, run_key
 from .progress import Progress
-from .suite import Suite
+from .suite import RunSpec, StageEntry, Suite, SuiteError
 from .worker import base_row
 
 
@@ -44,9 +44,10 @@ class PreparedLog:
 
 def prepare_log(ref: str, results: Path, data_root: str | None = None) -> PreparedLog:
     """Resolve a dataset reference: simulate it into the cache, or find the real log and its relations."""
-    from smokenav.core.errors import SmokenavError
     from smokenav.datasets.open import simulated_log, simulation_truth
     from smokenav.datasets.registry import DatasetRegistry, cache_dir
+
+    from smokenav.core.errors import SmokenavError
 
     if ref.startswith("sim:"):
         bag = simulated_log(ref, cache_dir())
@@ -74,6 +75,7 @@ def resolved_params(kind: str, name: str, overrides: dict[str, Any], preset: str
     """The full parameter set of a plugin with overrides applied, or (None, the one-line reason)."""
     from smokenav.algorithms.params import as_dict, base_params, with_overrides
     from smokenav.algorithms.plugins import default_registry
+
     from smokenav.core.errors import SmokenavError
 
     try:
@@ -83,11 +85,36 @@ def resolved_params(kind: str, name: str, overrides: dict[str, Any], preset: str
         return None, str(exc)
 
 
+def check_params(specs: list[RunSpec], source: str) -> None:
+    """Raise a one-line :class:`SuiteError` for a parameter or preset that a mapper or filter does not have,
+    before any log is prepared. A plugin that cannot load is left to its rows (reported, not fatal)."""
+    from smokenav.algorithms.params import base_params, with_overrides
+    from smokenav.algorithms.plugins import default_registry
+
+    from smokenav.core.errors import PluginError, UsageError
+
+    seen: set[tuple[str, StageEntry]] = set()
+    for s in specs:
+        for kind, stage in [("mapper", s.mapper)] + [("filter", f) for f in s.filters]:
+            if (kind, stage) in seen:
+                continue
+            seen.add((kind, stage))
+            try:
+                cls = default_registry().load(kind, stage.name)  # type: ignore[arg-type]
+            except PluginError:
+                continue
+            try:
+                with_overrides(base_params(cls, stage.preset, stage.name), stage.params_dict(), stage.name)
+            except UsageError as exc:
+                raise SuiteError(f"{source}: {kind} {stage.label!r}: {exc}") from None
+
+
 def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | None = None,
               retry_failed: bool = False, realtime: bool = False, data_root: str | None = None,
               timeout_s: float | None = None, memory_limit_mb: float | None = None,
               progress: bool | None = None, on_row: Callable[[dict[str, Any]], None] | None = None) -> pd.DataFrame:
     results = Path(results)
+    check_params(suite.runs(), suite.source or suite.name)
     runs_dir = results / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     from .isolate import remove_stale

@@ -291,3 +291,17 @@ def test_the_registration_offset_tells_a_map_registered_in_the_right_place_from_
     bad, _ = evaluate(res.output.grid, moved, *args)
     assert bad["map_registration_offset_m"] == pytest.approx(0.5, abs=0.03)
     assert bad["ate_rmse_m"] < 0.02  # the trajectory alone cannot tell: its rigid alignment absorbs the shift
+
+
+@pytest.mark.parametrize(("stage", "where"), [
+    ("mappers: [{name: odometry, params: {resolution: 0.01}}]\nfilters: [[]]", "no parameter 'resolution'"),
+    ("mappers: [odometry]\nfilters: [[{name: range-limit, params: {max_range: -1.0}}]]", "below its minimum"),
+    ("mappers: [{name: gmapping, preset: sonr}]\nfilters: [[]]", "no preset 'sonr'"),
+])
+def test_a_suite_with_a_bad_parameter_stops_before_any_log_is_prepared(tmp_path: Path, stage: str, where: str) -> None:
+    suite = load_suite(write(tmp_path, "name: typo\ndatasets: [{label: a, log: 'sim:mrl-arena:1'}]\n" + stage
+                             + "\nseeds: [0]\nmetrics: [map]\n"))
+    with pytest.raises(SuiteError, match=where) as err:
+        run_suite(suite, tmp_path / "out", progress=False)
+    assert "suite.yaml" in str(err.value) and "\n" not in str(err.value)
+    assert not (tmp_path / "out").exists(), "nothing written, nothing simulated"
