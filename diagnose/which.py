@@ -5,7 +5,7 @@ produces it, in the effect's own units:
 
 - ``odom-systematic``: UMBmark (Borenstein & Feng 1996) to first order, the heading drift per metre c is
   -(Ed - 1) / (2 b) and the rotation scale error k is Eb - 1, with b the nominal half axle;
-- ``latency``: the scan-odometry lag (a positive lag; the catalogue has no effect for scans stamped early);
+- ``time-offset``: the scan-odometry lag, of either sign (``latency`` is its positive case, the same effect);
 - ``motion-distortion``: a sweep skew near one;
 - ``range-bias``, ``mount-offset``: the joint laser fit's bias, scale and mount;
 - ``range-noise``: sigma(r) = sigma0 + sigma1 r fitted to the noise by range;
@@ -17,7 +17,9 @@ produces it, in the effect's own units:
 The confidence interval of a parameter is the statistic's 95 % interval carried through the same formula.
 Each candidate is then simulated in a twin, whose statistics against the ideal twin are measured exactly as
 the log's were (so a noise effect is compared as noise, not subtracted), and the candidates are ranked by how
-much of the total discrepancy (the sum of the statistics' scores) each leaves unexplained. This is the direct estimate only: refining it by simulation-based optimisation is the next step.
+much of the total discrepancy (the sum of the statistics' scores) each leaves unexplained. The leader's
+parameters are then refined by simulation (:mod:`.refine`, indirect inference with common random numbers)
+and it is ranked again with them.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from smokenav.datasets.sim.effects import parse_effect
@@ -36,6 +39,9 @@ from smokenav.core.trajectory import Trajectory2D
 
 from .compare import Statistic
 from .where import Where, where
+
+if TYPE_CHECKING:
+    from .refine import Refinement
 
 HALF_AXLE_M = 0.1905  # the P3-DX's; the effect's own default
 MIXED_COUNTED = 0.6  # share of the catalogue's mixed pixels that the statistic counts (margin 20 % each side)
@@ -60,6 +66,7 @@ class Ranked:
     discrepancy_before: float
     discrepancy_after: float
     stages_after: list[tuple[str, float, bool]] = field(default_factory=list)
+    refinement: Refinement | None = None  # how the parameters were refined by simulation (None: direct only)
 
     @property
     def share(self) -> float:
@@ -69,7 +76,8 @@ class Ranked:
     def as_dict(self) -> dict[str, object]:
         c = self.candidate
         return {"name": c.name, "params": c.params, "ci": {k: list(v) for k, v in c.ci.items()},
-                "share": self.share, "source": list(c.source), "discrepancy_after": self.discrepancy_after}
+                "share": self.share, "source": list(c.source), "discrepancy_after": self.discrepancy_after,
+                "refinement": self.refinement.as_dict() if self.refinement is not None else None}
 
 
 def discrepancy(stats: tuple[Statistic, ...]) -> float:
@@ -108,9 +116,10 @@ def candidates(w: Where) -> list[Candidate]:
                                                  "Eb": 1.0 + k.difference},
                              {"Ed": ci(c, lambda v: 1.0 - 2 * HALF_AXLE_M * v), "Eb": ci(k, lambda v: 1.0 + v)},
                              ("heading drift per metre", "rotation scale error")))
-    if sig("scan-odometry lag") and s["scan-odometry lag"].difference > 0:
+    if sig("scan-odometry lag"):
         lag = s["scan-odometry lag"]
-        out.append(Candidate("latency", {"s": lag.difference}, {"s": ci(lag, lambda v: v)}, ("scan-odometry lag",)))
+        out.append(Candidate("time-offset", {"s": lag.difference}, {"s": ci(lag, lambda v: v)},
+                             ("scan-odometry lag",)))
     if sig("sweep skew") and s["sweep skew"].difference > 0.5:
         out.append(Candidate("motion-distortion", {}, {}, ("sweep skew",)))
     fit = w.laser.fit
@@ -179,11 +188,12 @@ def remaining(real: tuple[Statistic, ...], simulated: tuple[Statistic, ...]) -> 
 
 
 def rank(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, seed: int = 0,
-         progress: Callable[[str], None] | None = None) -> list[Ranked]:
+         progress: Callable[[str], None] | None = None, refine_top: int = 1) -> list[Ranked]:
     """Each candidate simulated in the twin, measured against the ideal twin exactly as the log was, and
     compared with the log's figures; most explanatory (least discrepancy left) first."""
     from smokenav.datasets.sim.simulate import to_log
 
+    from .refine import refine
     from .twin import build_twin
 
     say = progress or (lambda _s: None)
@@ -194,4 +204,10 @@ def rank(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, seed:
         effected, _ = build_twin(log, world, path, (parse_effect(c.spec),), seed=seed + 1)
         w2 = where(to_log(effected), world, path, seed=seed)
         out.append(Ranked(c, before, remaining(w.statistics, w2.statistics), w2.stage_scores()))
+    out.sort(key=lambda r: r.discrepancy_after)
+    for i in range(min(refine_top, len(out))):  # the leaders refined by simulation, then ranked again
+        r = refine(log, world, path, w, out[i].candidate, seed=seed, progress=say)
+        if r.twin is not None:
+            out[i] = Ranked(r.candidate, before, remaining(w.statistics, r.twin.statistics), r.twin.stage_scores(),
+                            r)
     return sorted(out, key=lambda r: r.discrepancy_after)

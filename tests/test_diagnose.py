@@ -271,12 +271,13 @@ def test_a_ros2_log_gets_a_ros2_twin(tmp_path) -> None:
     assert tw.format == "ros2" and len(tw) == len(d.where.twin.scans)
 
 
-@pytest.mark.parametrize(("effect", "expect"), [
-    ("latency:s=0.08", {"s": 0.08}),
-    ("odom-systematic:Ed=1.006,Eb=1.02", {"Ed": 1.006, "Eb": 1.02}),
-    ("range-noise:sigma0=0.015,sigma1=0.003", {"sigma0": 0.015, "sigma1": 0.003}),
+@pytest.mark.parametrize(("effect", "name", "expect"), [
+    ("latency:s=0.08", "time-offset", {"s": 0.08}),  # latency is the positive time offset
+    ("time-offset:s=-0.08", "time-offset", {"s": -0.08}),  # scans stamped before they were measured
+    ("odom-systematic:Ed=1.006,Eb=1.02", "odom-systematic", {"Ed": 1.006, "Eb": 1.02}),
+    ("range-noise:sigma0=0.015,sigma1=0.003", "range-noise", {"sigma0": 0.015, "sigma1": 0.003}),
 ])
-def test_which_recovers_a_known_effect_and_its_parameters(effect: str, expect: dict[str, float]) -> None:
+def test_which_recovers_a_known_effect_and_its_parameters(effect: str, name: str, expect: dict[str, float]) -> None:
     """The withheld effect is the top candidate, its parameters are recovered (within 10 % of the effect's size,
     half the 20 % the issue asks as a median; sigma1 within 40 %: a slope over a few metres of range), and
     simulating it removes most of the discrepancy."""
@@ -287,7 +288,7 @@ def test_which_recovers_a_known_effect_and_its_parameters(effect: str, expect: d
     w = where(log, sc.world, sim.truth)
     ranked = rank(log, sc.world, sim.truth, w)
     top = ranked[0]
-    assert top.candidate.name == effect.partition(":")[0]
+    assert top.candidate.name == name
     for k, v in expect.items():
         size = abs(v - 1.0) if k in ("Ed", "Eb") else abs(v)
         tol = 0.4 if k == "sigma1" else 0.1

@@ -291,6 +291,20 @@ class Latency(Effect):
 
 
 @dataclass(frozen=True)
+class TimeOffset(Effect):
+    """The scan clock is off the odometry's by ``s``, of either sign: positive is latency (stamped after the
+    measurement), negative a scan stamped before it was taken (two machines' clocks, a driver that stamps at
+    the request). ``latency`` is the positive case."""
+
+    NAME: ClassVar[str] = "time-offset"
+    SUMMARY: ClassVar[str] = "scan stamps off the odometry's clock by s, either sign"
+    s: float = param(-0.05, "scan stamp minus measurement time", "s", "-0.3-0.3")
+
+    def latency_s(self) -> float:
+        return self.s
+
+
+@dataclass(frozen=True)
 class MountOffset(Effect):
     """The laser sits elsewhere than /tf_static says."""
 
@@ -377,7 +391,7 @@ class SmokeSensorLag(Effect):
 CATALOGUE: dict[str, type[Effect]] = {
     c.NAME: c
     for c in (OdomSystematic, OdomRandom, RangeNoise, RangeBias, Dropout, MixedPixels, NoReturnEncoding,
-              MotionDistortion, Latency, MountOffset, Smoke, Glass, SonarSpecular, SonarMultipath,
+              MotionDistortion, Latency, TimeOffset, MountOffset, Smoke, Glass, SonarSpecular, SonarMultipath,
               SonarCrosstalk, SmokeSensorLag)
 }
 

@@ -129,8 +129,9 @@ def simulate(world: World | GridWorld, motion: Motion, smoke: tuple[SmokeZone, .
     sweep = (geom.beams - 1) * geom.time_increment
 
     # --- laser -------------------------------------------------------------
-    # a schedule gives the scans' header stamps; with latency they were measured that much earlier
-    scan_t = _times(motion.duration - sweep, lp.rate_hz, 0.05) if schedule is None else schedule.scan_t - latency
+    # a schedule gives the scans' header stamps; with latency (a time offset) they were measured that much earlier
+    scan_t = (_times(motion.duration - sweep, lp.rate_hz, 0.05 + max(0.0, -latency)) if schedule is None
+              else schedule.scan_t - latency)  # stamped early (a negative offset): start once stamps are >= 0
     scans: list[LaserScan] = []
     beam_dt = np.arange(geom.beams) * geom.time_increment if distort else np.zeros(geom.beams)
     for tk in scan_t:

@@ -29,6 +29,9 @@ def register(sub: Any) -> None:
     p.add_argument("--preset", metavar="NAME", help="start from one of the mapper's named parameter sets "
                    "(e.g. gmapping's sonar), then apply --set")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--time-shift", type=float, default=0.0, metavar="S",
+                   help="the scan clock runs S seconds ahead of the odometry's: pair each scan with the odometry "
+                        "at its stamp - S (the time offset `smokenav diagnose` fits; positive = latency)")
     p.add_argument("-o", "--output", type=Path, metavar="DIR", help="run directory to write")
     p.add_argument("--json", action="store_true", help="print run.json's measurements as JSON")
     add_data_option(p)
@@ -85,7 +88,7 @@ def _run(args: argparse.Namespace) -> int:
     filters = filter_stages(reg, args.filter, filter_sets)
     topics = TopicConfig().with_overrides(args.topic)
     log = open_log(args.log, topics=topics, options=log_options(args),
-                   registry=DatasetRegistry.default(args.data))
+                   registry=DatasetRegistry.default(args.data)).with_scan_time_shift(args.time_shift)
 
     bar = None
     if sys.stderr.isatty():
@@ -104,7 +107,7 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    write_run(result, args.output, log, {"log_argument": args.log})
+    write_run(result, args.output, log, {"log_argument": args.log, "scan_time_shift_s": args.time_shift})
     s = result.summary()
     if args.json:
         from .common import print_json

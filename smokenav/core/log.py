@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import LogError
+from .errors import LogError, UsageError
 from .geometry import Pose2D
 from .io import sha256_file
 from .scan import (
@@ -165,6 +165,30 @@ class ArrayScanSource:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class ShiftedScanSource:
+    """Another source's scans with ``shift_ns`` added to every stamp (a clock-offset correction)."""
+
+    base: ScanSource
+    shift_ns: int
+
+    @property
+    def stamps_ns(self) -> NDArray[np.int64]:
+        return self.base.stamps_ns + np.int64(self.shift_ns)
+
+    def __len__(self) -> int:
+        return len(self.base)
+
+    def _moved(self, s: LaserScan) -> LaserScan:
+        return LaserScan(s.stamp_ns + self.shift_ns, s.ranges, s.geometry, s.intensities)
+
+    def iter_scans(self) -> Iterator[LaserScan]:
+        return (self._moved(s) for s in self.base.iter_scans())
+
+    def sample(self, count: int) -> list[LaserScan]:
+        return [self._moved(s) for s in self.base.sample(count)]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class ScanArrays:
     """A whole log as arrays, for bulk use (needs a constant beam count)."""
 
@@ -203,6 +227,22 @@ class Log:
     def __post_init__(self) -> None:
         if len(self.source) == 0:
             raise LogError("log has no laser scans", file=self.path)
+
+    def with_scan_time_shift(self, offset_s: float) -> Log:
+        """This log with every scan restamped at stamp - ``offset_s``: the correction of a scan clock that runs
+        ``offset_s`` ahead of the odometry's (a positive offset is latency, scans stamped after they were
+        measured; ``smokenav diagnose`` fits it). Odometry, ground truth and the other sensors keep their stamps,
+        so each scan pairs with the odometry of the moment it was measured. The log itself is not changed."""
+        if not math.isfinite(offset_s):
+            raise UsageError(f"scan time shift must be a finite number of seconds, got {offset_s}")
+        shift = -int(round(offset_s * NS))
+        if shift == 0:
+            return self
+        conf = self.confidence
+        if conf is not None:
+            conf = ConfidenceTrack(conf.stamps_ns + np.int64(shift), conf.values)
+        return replace(self, source=ShiftedScanSource(self.source, shift), confidence=conf,
+                       warnings=[*self.warnings, f"scan stamps shifted by {-offset_s:+.4f} s (--time-shift)"])
 
     # --- sizes and stamps ---------------------------------------------------
     def __len__(self) -> int:
