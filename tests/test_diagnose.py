@@ -296,3 +296,32 @@ def test_which_recovers_a_known_effect_and_its_parameters(effect: str, name: str
         lo, hi = top.candidate.ci[k]
         assert lo <= top.candidate.params[k] <= hi
     assert top.share > 0.8
+
+
+def test_the_fitted_time_offset_applied_to_the_log_sharpens_the_map_it_smeared() -> None:
+    """A scan clock 0.15 s behind the odometry's smears the dead-reckoned map (each scan drawn where the robot
+    was 0.15 s later); shifting the stamps by the offset the diagnosis fits restores the ideal log's map.
+    The shift is the diagnosis's own figure, not the simulated one."""
+    from smokenav.algorithms.odometry import OdometryMapper, OdometryParams
+    from smokenav.algorithms.runner import Stage, run_mapper
+    from smokenav.diagnose.which import candidates
+    from smokenav.metrics.mapscore import score_map
+
+    sc, sim = _sim("mrl-arena", ["time-offset:s=-0.15"], seconds=60.0)
+    _, ideal = _sim("mrl-arena", [], seconds=60.0)
+    log = to_log(sim)
+    fitted = next(c for c in candidates(where(log, sc.world, sim.truth)) if c.name == "time-offset").params["s"]
+    assert -0.2 < fitted < -0.1
+    gt = sc.world.ground_truth_map()
+
+    def spurious(lg) -> float:
+        out = run_mapper(lg, Stage("odometry", OdometryMapper, OdometryParams()), 0).output
+        return score_map(out.grid, gt).reverse_error_cells  # map to ground truth: smear is spurious cells
+
+    smeared, corrected, clean = spurious(log), spurious(log.with_scan_time_shift(fitted)), spurious(to_log(ideal))
+    assert smeared > 1.5 * clean and corrected < smeared / 1.3
+    assert abs(corrected - clean) < 0.35 * (smeared - clean), (smeared, corrected, clean)
+    assert log.with_scan_time_shift(0.0) is log
+    shifted = log.with_scan_time_shift(0.1)
+    assert (shifted.scan_stamps_ns == log.scan_stamps_ns - 100_000_000).all() and len(shifted) == len(log)
+    assert [f.scan.stamp_ns for f in shifted][:3] == list(shifted.scan_stamps_ns[:3])
