@@ -20,6 +20,7 @@ from smokenav.core.log import Log
 
 from .gap import MapperGap, mapper_gaps, run
 from .reference import CANDIDATES, Reference, resolve
+from .select import EffectSet, select
 from .twin import build_twin
 from .verdict import verdict
 from .where import STAMP_STATISTICS, Where, odometry_against, where
@@ -40,6 +41,8 @@ class Diagnosis:
     seed: int
     effects: tuple[Ranked, ...] = ()
     gaps_after_top: tuple[MapperGap, ...] = ()
+    effect_set: EffectSet | None = None  # the selected set of effects (None: no candidate explained anything)
+    gaps_after_all: tuple[MapperGap, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         w = self.where
@@ -78,6 +81,7 @@ class Diagnosis:
             "stages": stages,
             "gap": {m.mapper: {**m.as_dict(), **self._after(m)} for m in self.gaps},
             "effects": [r.as_dict() for r in self.effects],
+            "effect_set": None if self.effect_set is None else self.effect_set.as_dict(),
             "environment_hotspots": w.heatmap.hotspots(),
             "verdict": list(self.verdict),
             "seed": self.seed,
@@ -85,13 +89,18 @@ class Diagnosis:
 
 
     def _after(self, before: MapperGap) -> dict[str, Any]:
-        """The gap once the top effect is simulated in the twin, and the share of it closed."""
-        after = next((g for g in self.gaps_after_top if g.mapper == before.mapper), None)
-        if after is None or after.metric != before.metric or not math.isfinite(before.gap):
-            return {"after_top": None, "closed_top": None}
-        a = before.log - after.twin
-        closed = 1.0 - abs(a) / abs(before.gap) if before.gap else None
-        return {"after_top": _f(a), "closed_top": _f(closed)}
+        """The gap once the top effect, and once the selected set, is simulated in the twin, and the share of it
+        closed: 1 - |gap after| / |gap before|."""
+        out: dict[str, Any] = {}
+        for tag, gaps in (("top", self.gaps_after_top), ("all", self.gaps_after_all)):
+            after = next((g for g in gaps if g.mapper == before.mapper), None)
+            if after is None or after.metric != before.metric or not math.isfinite(before.gap):
+                out.update({f"after_{tag}": None, f"closed_{tag}": None})
+                continue
+            a = before.log - after.twin
+            out.update({f"after_{tag}": _f(a), f"closed_{tag}": _f(1.0 - abs(a) / abs(before.gap))
+                        if before.gap else None})
+        return out
 
 
 def _f(x: float | None) -> float | None:
@@ -169,15 +178,27 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
     say("which effect")
     effects = tuple(rank(log, ref.world, ref.path, w, seed, say))
     after: list[MapperGap] = []
+    after_all: list[MapperGap] = []
+    chosen: EffectSet | None = None
     lines = list(verdict(w.statistics, ranked))
+    prefer = ("relations_m", "ate_m", "knn_cells") if truth_traj is None else ("ate_m", "relations_m", "knn_cells")
+
+    def rerun(specs: Sequence[str]) -> list[MapperGap]:
+        say(f"mappers on the twin with {' + '.join(sp.partition(':')[0] for sp in specs)}")
+        effected, _ = build_twin(log, ref.world, ref.path, tuple(parse_effect(sp) for sp in specs), seed=seed + 1)
+        return mapper_gaps(mappers, log, to_log(effected), truth_traj if truth_traj is not None else ref.path,
+                           effected.truth, ref.world_map, None, rel, twin_rel, seed, runs, None, prefer=prefer)
+
     if effects and effects[0].share > 0:
         top = effects[0]
         lines.append(f"which: {top.candidate.spec} explains {top.share:.0%} of the discrepancy")
+        say("a set of effects")
+        chosen = select(log, ref.world, ref.path, w, effects, seed, say)
+        if len(chosen.members) > 1:
+            lines.append("together: " + " + ".join(chosen.specs) + f" explain {chosen.share:.0%} (Shapley: "
+                         + ", ".join(f"{c.name} {v / chosen.discrepancy_before:.0%}"
+                                     for c, v in zip(chosen.members, chosen.shapley, strict=True)) + ")")
         if mappers:
-            say(f"mappers on the twin with {top.candidate.name}")
-            effected, _ = build_twin(log, ref.world, ref.path, (parse_effect(top.candidate.spec),), seed=seed + 1)
-            after = mapper_gaps(mappers, log, to_log(effected), truth_traj if truth_traj is not None else ref.path,
-                                effected.truth, ref.world_map, None, rel, twin_rel, seed, runs, None,
-                                prefer=("relations_m", "ate_m", "knn_cells") if truth_traj is None else
-                                ("ate_m", "relations_m", "knn_cells"))
-    return Diagnosis(log, ref, w, tuple(gaps), tuple(lines), seed, effects, tuple(after))
+            after = rerun([top.candidate.spec])
+            after_all = rerun(chosen.specs) if len(chosen.members) > 1 else after
+    return Diagnosis(log, ref, w, tuple(gaps), tuple(lines), seed, effects, tuple(after), chosen, tuple(after_all))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import html
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ import numpy as np
 from smokenav.core.io import atomic_write_text
 
 from .diagnosis import Diagnosis
+from .gap import MapperGap
 from .verdict import fmt
 
 
@@ -126,7 +128,27 @@ def _figures(d: Diagnosis, out: Path) -> list[tuple[str, str]]:
         ax.legend()
         save(fig, "gap.png", "Each mapper's position error on the log minus on the twin, 10 s windows; dotted: "
                              "where the gap opens.")
+    # the gap before and after the effects
+    rows = [(g.mapper, g.gap, *(_after_gap(d, g, tag) for tag in ("top", "all"))) for g in d.gaps
+            if math.isfinite(g.gap)]
+    if rows and d.gaps_after_top:
+        fig, ax = plt.subplots(figsize=(6.5, 3.4))
+        x = np.arange(len(rows))
+        for k, (label, off) in enumerate((("ideal twin", -0.27), ("with the top effect", 0.0),
+                                          ("with the set", 0.27))):
+            ax.bar(x + off, [abs(r[1 + k]) if r[1 + k] is not None else 0.0 for r in rows], 0.25, label=label)
+        ax.set_xticks(x, [f"{r[0]} ({next(g.metric for g in d.gaps if g.mapper == r[0])})" for r in rows])
+        ax.set(ylabel="|gap| (log - twin)", title="the gap before and after the effects are simulated")
+        ax.legend()
+        save(fig, "gap_closed.png", "Each mapper's |gap| between the log and its twin: the ideal twin, the twin with "
+                                    "the top effect, the twin with the selected set.")
     return figs
+
+
+def _after_gap(d: Diagnosis, before: MapperGap, tag: str) -> float | None:
+    gaps = d.gaps_after_top if tag == "top" else d.gaps_after_all
+    a = next((g for g in gaps if g.mapper == before.mapper and g.metric == before.metric), None)
+    return None if a is None else before.log - a.twin
 
 
 def write_report(d: Diagnosis, out: Path, twin_bag: bool = True) -> dict[str, Path]:
@@ -177,17 +199,29 @@ def write_report(d: Diagnosis, out: Path, twin_bag: bool = True) -> dict[str, Pa
             ps = ", ".join(f"{k} = {v:.4g} ({e['ci'][k][0]:.4g} … {e['ci'][k][1]:.4g})" if k in e["ci"]
                            else f"{k} = {v:.4g}" for k, v in e["params"].items()) or "(none)"
             md.append(f"| {e['name']} | {ps} | {e['share']:.0%} |")
+    es = obj.get("effect_set")
+    if es and es["effects"]:
+        md += ["", "## The set of effects", "",
+               (f"Selected stepwise (an effect joins or stays while it removes at least a significant statistic's "
+                f"worth of discrepancy): **{' + '.join(es['effects'])}**, which together explain {es['share']:.0%}. "
+                "The Shapley value shares what they explain among them; a pair's interaction is what the two "
+                "explain together beyond the sum of what each explains alone (negative: they explain the same "
+                "statistics)."), "", "| effect | Shapley share of the discrepancy |", "|---|---|"]
+        md += [f"| {k} | {v:.0%} |" for k, v in es["shapley_share"].items()]
+        if es["interactions"]:
+            md += ["", "| pair | interaction (discrepancy units) |", "|---|---|"]
+            md += [f"| {i['a']} × {i['b']} | {i['value']:+.1f} |" for i in es["interactions"]]
     md += ["", "## Mappers", "", ("| mapper | metric | log | twin | gap | gap opens at | gap with the top effect | "
-           "closed |"), "|---|---|---|---|---|---|---|---|"]
+           "closed | gap with the set | closed |"), "|---|---|---|---|---|---|---|---|---|---|"]
     for name, g in obj["gap"].items():
         if g["error"]:
-            md.append(f"| {name} | failed: {g['error']} | | | | | | |")
+            md.append(f"| {name} | failed: {g['error']} | | | | | | | | |")
             continue
         f3 = lambda v: "n/a" if v is None else f"{v:.3f}"
+        pc = lambda v: "n/a" if v is None else f"{v:.0%}"
         opens = "never" if g["opens_at_s"] is None else f"{g['opens_at_s']:.0f} s"
-        closed = "n/a" if g["closed_top"] is None else f"{g['closed_top']:.0%}"
         md.append(f"| {name} | {g['metric']} | {f3(g['log'])} | {f3(g['twin'])} | {f3(g['gap'])} | {opens} | "
-                  f"{f3(g['after_top'])} | {closed} |")
+                  f"{f3(g['after_top'])} | {pc(g['closed_top'])} | {f3(g['after_all'])} | {pc(g['closed_all'])} |")
     if obj["environment_hotspots"]:
         md += ["", "## Environment hotspots", "", "| x (m) | y (m) | in front | through | returns |",
                "|---|---|---|---|---|"]

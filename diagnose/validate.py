@@ -34,7 +34,7 @@ from .where import where
 # effect name -> the stage a diagnosis should name
 EFFECT_STAGE = {
     "odom-systematic": "odometry", "odom-random": "odometry",
-    "latency": "timing", "motion-distortion": "timing",
+    "latency": "timing", "time-offset": "timing", "motion-distortion": "timing",
     "range-bias": "laser", "range-noise": "laser", "mixed-pixels": "laser", "dropout": "laser",
     "mount-offset": "laser",
     "smoke": "environment", "glass": "environment",
@@ -42,7 +42,16 @@ EFFECT_STAGE = {
 
 
 # the statistic an effect can only be seen through, where it needs something of the log (turning, a known sweep)
-EFFECT_KEY = {"latency": "scan-odometry lag", "motion-distortion": "sweep skew"}
+EFFECT_KEY = {"latency": "scan-odometry lag", "time-offset": "scan-odometry lag", "motion-distortion": "sweep skew"}
+
+# effects "which" can name, with the name it gives them (latency is the positive time offset)
+WHICH_NAMES = {"odom-systematic": "odom-systematic", "latency": "time-offset", "time-offset": "time-offset",
+               "range-bias": "range-bias", "range-noise": "range-noise", "mixed-pixels": "mixed-pixels",
+               "dropout": "dropout", "mount-offset": "mount-offset"}
+# the value of each parameter at which the effect does nothing, and the magnitude its typical range reaches
+NEUTRAL = {"Ed": 1.0, "Eb": 1.0, "scale": 1.0}
+TYPICAL = {"Ed": 0.01, "Eb": 0.03, "s": 0.3, "bias": 0.03, "scale": 0.01, "sigma0": 0.03, "sigma1": 0.01,
+           "p": 0.8, "p_grazing": 1.0, "x": 0.03, "y": 0.03, "yaw": 0.03}
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +78,8 @@ def draw_effect(rng: np.random.Generator, name: str) -> str:
         return f"odom-random:a1={0.02 * k:.4f},a2={0.005 * k:.4f},a3={0.005 * k:.4f},a4={0.005 * k:.4f}"
     if name == "latency":
         return f"latency:s={u(0.03, 0.3):.3f}"
+    if name == "time-offset":
+        return f"time-offset:s={_sign(rng) * u(0.03, 0.3):.3f}"
     if name == "range-bias":
         return f"range-bias:bias={_sign(rng) * u(0.01, 0.03):.4f},scale={1 + _sign(rng) * u(0.0, 0.01):.4f}"
     if name == "range-noise":
@@ -133,6 +144,101 @@ def run_case(c: Case, world_model: str, duration_s: float) -> dict[str, object]:
             "scores": {s: round(v, 2) for s, v, _ in ranked}, "ok": top == c.stage, "observable": observable}
 
 
+def parameter_errors(true_spec: str, fitted: dict[str, float]) -> dict[str, float]:
+    """Per parameter, |fitted - true| over the size of the true effect (its distance from doing nothing), the
+    size floored at a quarter of the typical magnitude so that a parameter drawn near zero is not divided by
+    nothing."""
+    eff = parse_effect(true_spec).resolved()
+    out = {}
+    for k, v in fitted.items():
+        if k not in eff or k not in TYPICAL:
+            continue
+        t = float(eff[k])
+        size = max(abs(t - NEUTRAL.get(k, 0.0)), 0.25 * TYPICAL[k])
+        out[k] = abs(v - t) / size
+    return out
+
+
+def which_cases(count: int, seed: int) -> Iterator[Case]:
+    """Single-effect cases over every effect "which" can name, each with its own world, laser and magnitude."""
+    rng = np.random.default_rng(seed)
+    names = list(WHICH_NAMES)
+    for n in range(count):
+        eff = names[n % len(names)]
+        world, trial = f"gen-{KINDS[int(rng.integers(len(KINDS)))]}-{int(rng.integers(10_000, 20_000))}", "tour"
+        laser = list(LASER_MODELS)[int(rng.integers(len(LASER_MODELS)))]
+        spec = draw_effect(rng, eff)
+        yield Case(f"{n}:{world}/{laser}/{spec}", world, trial, laser, spec, EFFECT_STAGE[eff], int(rng.integers(2**31)))
+
+
+def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...]) -> dict[str, object]:
+    """The case diagnosed blind: the effect ranked first, its parameter errors, and the gap each mapper's ATE
+    has between the log and the ideal twin, before and with the top effect in the twin."""
+    from .gap import mapper_gaps
+    from .twin import build_twin
+    from .which import rank
+
+    sc = scenario(c.world)
+    tr = sc.trial(c.trial)
+    motion = drive(tr.start, tr.waypoints, DriveParams(max_duration_s=duration_s))
+    sensors = replace(RobotSensors(sonar=None), laser=LASER_MODELS[c.laser])
+    sim = simulate(sc.world, motion, (), SimConfig(sensors, (parse_effect(c.effect),), c.seed))
+    log = to_log(sim)
+    w = where(log, sc.world, sim.truth, seed=0)
+    ranked = rank(log, sc.world, sim.truth, w, seed=0)
+    want = WHICH_NAMES[c.effect.partition(":")[0]]
+    key = EFFECT_KEY.get(c.effect.partition(":")[0])
+    observable = key is None or any(s.name == key and math.isfinite(s.difference) for s in w.statistics)
+    top = ranked[0].candidate if ranked else None
+    errs = parameter_errors(c.effect, top.params) if top is not None and top.name == want else {}
+    row: dict[str, object] = {"case": c.name, "effect": want, "named": top.name if top else "",
+                              "ok": top is not None and top.name == want, "params": top.params if top else {},
+                              "param_error": errs, "share": ranked[0].share if ranked else 0.0,
+                              "refined": ranked[0].refinement is not None if ranked else False,
+                              "observable": observable}
+    if mappers and top is not None:
+        twin_log = to_log(w.twin)
+        runs: dict = {}
+        gt = sc.world.ground_truth_map()
+        before = mapper_gaps(mappers, log, twin_log, sim.truth, w.twin.truth, gt, gt, runs=runs)
+        eff_twin, _ = build_twin(log, sc.world, sim.truth, (parse_effect(top.spec),), seed=1)
+        after = mapper_gaps(mappers, log, to_log(eff_twin), sim.truth, eff_twin.truth, gt, gt, runs=runs)
+        row["gaps"] = {f"{b.mapper}/{m}": {"before": b.metrics_log[m] - b.metrics_twin[m],
+                                           "after": a.metrics_log[m] - a.metrics_twin[m]}
+                       for b, a in zip(before, after, strict=True) for m in b.metrics_log
+                       if m in b.metrics_twin and m in a.metrics_twin}
+    return row
+
+
+def which_main(args: argparse.Namespace) -> int:
+    rows = []
+    mappers = tuple(m for m in args.mappers.split(",") if m)
+    for c in which_cases(args.trials, args.seed):
+        row = run_which_case(c, args.duration, mappers)
+        rows.append(row)
+        print(json.dumps(row, default=float) if args.json else
+              f"{'ok ' if row['ok'] else 'BAD'} {row['case']}: named {row['named']} {row['params']} "
+              f"errors {row['param_error']} gaps {row.get('gaps')}", flush=True)
+    seen = [r for r in rows if r["observable"]]
+    ok = [r for r in seen if r["ok"]]
+    errs = [float(np.median(list(r["param_error"].values()))) for r in ok if r["param_error"]]
+    closed = []
+    for r in seen:
+        for name, g in (r.get("gaps") or {}).items():
+            b, a = g["before"], g["after"]
+            if math.isfinite(b) and math.isfinite(a) and abs(b) >= GAP_FLOOR[name.rpartition("/")[2]]:
+                closed.append(1.0 - abs(a) / abs(b))
+    print(f"\ntop-1: {len(ok)}/{len(seen)} observable cases ({len(rows) - len(seen)} not observable); median "
+          f"relative parameter error {np.median(errs) if errs else math.nan:.3f} over {len(errs)} cases; median gap "
+          f"closed {np.median(closed) if closed else math.nan:.3f} over {len(closed)} mapper gaps above "
+          f"{GAP_FLOOR}")
+    return 0
+
+
+# a gap below these is the run-to-run noise of a mapper between two simulations, not a gap to close
+GAP_FLOOR = {"ate_m": 0.01, "knn_cells": 0.5, "relations_m": 0.01}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m smokenav.diagnose.validate", description=__doc__.split("\n\n")[0])
     ap.add_argument("--trials", type=int, default=36)
@@ -140,7 +246,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--world-model", choices=("segments", "grid"), default="segments")
     ap.add_argument("--duration", type=float, default=120.0, help="seconds of each route (default 120)")
     ap.add_argument("--json", action="store_true", help="one JSON line per case")
+    ap.add_argument("--which", action="store_true", help="validate 'which' instead: single-effect cases, the "
+                    "effect ranked first, its parameter error and the gap closed")
+    ap.add_argument("--mappers", default="karto,odometry",
+                    help="with --which: mappers whose ATE and kNN gaps are closed (comma list)")
     args = ap.parse_args(argv)
+    if args.which:
+        return which_main(args)
     rows = []
     for c in cases(args.trials, args.seed):
         row = run_case(c, args.world_model, args.duration)

@@ -325,3 +325,36 @@ def test_the_fitted_time_offset_applied_to_the_log_sharpens_the_map_it_smeared()
     shifted = log.with_scan_time_shift(0.1)
     assert (shifted.scan_stamps_ns == log.scan_stamps_ns - 100_000_000).all() and len(shifted) == len(log)
     assert [f.scan.stamp_ns for f in shifted][:3] == list(shifted.scan_stamps_ns[:3])
+
+
+def test_shapley_shares_what_effects_explain_and_shows_redundancy() -> None:
+    from smokenav.diagnose.select import shapley
+
+    additive = {"a": 3.0, "b": 1.0, "c": 0.5}
+    phi, inter = shapley(list(additive), lambda s: sum(additive[n] for n in s))
+    assert phi == pytest.approx((3.0, 1.0, 0.5)) and all(v == pytest.approx(0.0) for *_, v in inter)
+    # a and b explain the same statistics (either alone explains 4, both 4); c needs a (alone 0, with a +2)
+    table = {frozenset(): 0.0, frozenset("a"): 4.0, frozenset("b"): 4.0, frozenset("c"): 0.0,
+             frozenset("ab"): 4.0, frozenset("ac"): 6.0, frozenset("bc"): 4.0, frozenset("abc"): 6.0}
+    phi, inter = shapley(["a", "b", "c"], lambda s: table[s])
+    assert sum(phi) == pytest.approx(6.0), "efficiency: the shares add up to what the set explains"
+    assert phi[0] > phi[1] > phi[2] > 0
+    pairs = {(a, b): v for a, b, v in inter}
+    assert pairs[("a", "b")] == pytest.approx(-4.0) and pairs[("a", "c")] == pytest.approx(2.0)
+
+
+def test_two_withheld_effects_are_both_selected_and_share_the_gap() -> None:
+    """A log with odometry error and a scan time offset: stepwise selection keeps both, the set explains more
+    than either alone, and their Shapley values add up to what the set explains."""
+    from smokenav.diagnose.select import select
+    from smokenav.diagnose.which import rank
+
+    sc, sim = _sim("mrl-arena", ["odom-systematic:Ed=1.006,Eb=1.02", "time-offset:s=-0.1"], seconds=60.0)
+    log = to_log(sim)
+    w = where(log, sc.world, sim.truth)
+    ranked = rank(log, sc.world, sim.truth, w)
+    es = select(log, sc.world, sim.truth, w, ranked)
+    assert {c.name for c in es.members} == {"odom-systematic", "time-offset"}, es.steps
+    assert es.discrepancy_after < min(r.discrepancy_after for r in ranked)
+    assert sum(es.shapley) == pytest.approx(es.discrepancy_before - es.discrepancy_after)
+    assert all(v > 0 for v in es.shapley) and es.share > 0.8
