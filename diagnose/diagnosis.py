@@ -141,9 +141,14 @@ def _with_estimate_spread(log: Log, w: Where, ref: Reference, seed: int, say: Ca
 
 def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None, truth: Path | None = None,
              mappers: Sequence[str] = DEFAULT_MAPPERS, relations: Path | None = None, seed: int = 0,
-             progress: Callable[[str], None] | None = None, candidates: Sequence[str] = CANDIDATES) -> Diagnosis:
+             progress: Callable[[str], None] | None = None, candidates: Sequence[str] = CANDIDATES,
+             given_effects: Sequence[str] = ()) -> Diagnosis:
     """Diagnose ``log`` against a world (``world`` or ``map_yaml``) and path (``truth``, else the log's ground
-    truth), estimating what is missing with the most self-consistent of ``candidates``."""
+    truth), estimating what is missing with the most self-consistent of ``candidates``.
+
+    With ``given_effects`` (catalogue specs, e.g. fitted on another part of the same log) nothing is fitted:
+    the gaps after the top effect and after all of them are those of a twin carrying the given effects, the
+    out-of-sample test of a diagnosis."""
     say = progress or (lambda _s: None)
     rel = None
     if relations is not None:
@@ -175,8 +180,10 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
     if ref.estimate is not None and len(ref.estimate.consistency) > 1:
         w = _with_estimate_spread(log, w, ref, seed, say)
     ranked = w.stage_scores()
-    say("which effect")
-    effects = tuple(rank(log, ref.world, ref.path, w, seed, say))
+    effects: tuple[Ranked, ...] = ()
+    if not given_effects:
+        say("which effect")
+        effects = tuple(rank(log, ref.world, ref.path, w, seed, say))
     after: list[MapperGap] = []
     after_all: list[MapperGap] = []
     chosen: EffectSet | None = None
@@ -201,4 +208,9 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
         if mappers:
             after = rerun([top.candidate.spec])
             after_all = rerun(chosen.specs) if len(chosen.members) > 1 else after
+    elif given_effects:
+        lines.append("given: " + " + ".join(given_effects) + " (not fitted on this log)")
+        if mappers:
+            after = rerun([given_effects[0]])
+            after_all = rerun(list(given_effects)) if len(given_effects) > 1 else after
     return Diagnosis(log, ref, w, tuple(gaps), tuple(lines), seed, effects, tuple(after), chosen, tuple(after_all))

@@ -43,6 +43,12 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "a1": (0.0, math.inf), "a2": (0.0, math.inf), "a3": (0.0, math.inf), "a4": (0.0, math.inf),
 }
 MAX_EVALUATIONS = 10  # twins per candidate; each is a full simulation and measurement of the log
+# effects whose statistics are sample spreads of random noise: one twin's draw is as far from the mean as the
+# log's (a 90 s log's rotation noise varies by a factor two from seed to seed), so each point is the mean of
+# several twins with their own seeds (H replicates, Gourieroux, Monfort & Renault 1993), in a larger budget
+REPLICATES = {"odom-random": 3, "stamp-jitter": 3, "scan-drop": 3}
+XTOL = 0.02  # stop when a step moves the parameters by under 2 % of the direct interval
+FTOL = 1e-3  # or the cost by under 0.1 %
 STEP = 1.0  # forward-difference step, in units of the direct interval's half-width (finer steps drown in the statistics' discretisation)
 
 
@@ -52,13 +58,15 @@ class Refinement:
     direct: Candidate  # the direct estimate it started from
     cost_direct: float  # the objective at the direct estimate
     cost: float  # at the refined parameters
-    evaluations: int
+    evaluations: int  # parameter points simulated (each the mean of ``replicates`` twins)
     statistics: tuple[str, ...]  # the statistics matched
     twin: Where | None = None  # the best twin's measurement against the ideal twin (None: not refined)
+    replicates: int = 1
 
     def as_dict(self) -> dict[str, object]:
         return {"direct": self.direct.params, "refined": self.candidate.params, "cost_direct": self.cost_direct,
-                "cost": self.cost, "evaluations": self.evaluations, "statistics": list(self.statistics)}
+                "cost": self.cost, "evaluations": self.evaluations, "replicates": self.replicates,
+                "statistics": list(self.statistics)}
 
 
 class _Budget(Exception):
@@ -79,9 +87,12 @@ def refine(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, c: 
            max_evaluations: int = MAX_EVALUATIONS, progress: Callable[[str], None] | None = None) -> Refinement:
     """``c`` refined so that its twin reproduces the log's statistics (see the module docstring)."""
     say = progress or (lambda _s: None)
+    reps = REPLICATES.get(c.name, 1)
+    max_evaluations = max(2, max_evaluations // 2) if reps > 1 else max_evaluations  # points, each of reps twins
     real = {s.name: s for s in w.statistics if math.isfinite(s.difference)}
     names = tuple(n for n in c.source if n in real)
-    keys = list(c.params)
+    tied = {k: (anchor, factor) for k, anchor, factor in c.tied}
+    keys = [k for k in c.params if k not in tied]
     if not keys or len(names) < len(keys):  # fewer statistics than parameters: the direct fit (e.g. sigma by
         return Refinement(c, c, math.nan, math.nan, 0, names)  # range for range-noise) uses more than these
     x0 = np.array([c.params[k] for k in keys])
@@ -92,8 +103,9 @@ def refine(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, c: 
     kept: dict[str, tuple[float, Where]] = {}  # the best twin so far
 
     def spec(u: NDArray[np.float64]) -> Candidate:
-        p = {k: float(v) for k, v in zip(keys, x0 + u * half, strict=True)}
-        return Candidate(c.name, p, c.ci, c.source)
+        free = {k: float(v) for k, v in zip(keys, x0 + u * half, strict=True)}
+        p = {k: free[k] if k in free else tied[k][1] * free[tied[k][0]] for k in c.params}
+        return Candidate(c.name, p, c.ci, c.source, c.tied)
 
     def fun(u: NDArray[np.float64]) -> NDArray[np.float64]:
         key = tuple(float(v) for v in np.round(u, 12))
@@ -105,9 +117,12 @@ def refine(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, c: 
             from .twin import build_twin
 
             say(f"refining {c.name} ({len(cache) + 1}/{max_evaluations})")
-            twin, _ = build_twin(log, world, path, (parse_effect(spec(u).spec),), seed=seed + 1)
-            w2 = where(to_log(twin), world, path, seed=seed, calibrate=False)
-            r = cache[key] = _residuals(real, w2.statistics, names)
+            res = []
+            for h in range(reps):
+                twin, _ = build_twin(log, world, path, (parse_effect(spec(u).spec),), seed=seed + 1 + h)
+                w2 = where(to_log(twin), world, path, seed=seed, calibrate=False)
+                res.append(_residuals(real, w2.statistics, names))
+            r = cache[key] = np.mean(res, axis=0)
             if "best" not in kept or float(r @ r) < kept["best"][0]:
                 kept["best"] = (float(r @ r), w2)
         return cache[key]
@@ -116,7 +131,7 @@ def refine(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, c: 
     r0 = fun(u0)
     try:  # solved in v = u + 1: SciPy's difference step is relative to |v|, and would vanish at u = 0
         least_squares(lambda v: fun(v - 1.0), u0 + 1.0, bounds=(lo + 1.0, hi + 1.0), method="trf", diff_step=STEP,
-                      x_scale=1.0)
+                      x_scale=1.0, xtol=XTOL, ftol=FTOL)
     except _Budget:
         pass
     pts = list(cache.items())
@@ -135,5 +150,6 @@ def refine(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, c: 
         if np.linalg.matrix_rank(J) == len(keys):
             sd = np.sqrt(np.diag(np.linalg.inv(J.T @ J))) * half
             ci = {k: (best.params[k] - 1.96 * s, best.params[k] + 1.96 * s) for k, s in zip(keys, sd, strict=True)}
-    return Refinement(Candidate(c.name, best.params, ci, c.source), c, float(r0 @ r0), costs[i], len(cache), names,
-                      kept["best"][1])
+            ci.update({k: (f * ci[a][0], f * ci[a][1]) for k, (a, f) in tied.items()})
+    return Refinement(Candidate(c.name, best.params, ci, c.source, c.tied), c, float(r0 @ r0), costs[i], len(cache), names,
+                      kept["best"][1], reps)

@@ -82,10 +82,15 @@ def build_twin(log: Log, world: World | GridWorld, path: Trajectory2D, effects: 
         return (s - t0) / NS
 
     sensors = twin_sensors(log, mount)
+    scan_t = window(scans)
+    if any(e.changes_scan_clock() for e in effects) and scan_t is not None and scan_t.size > 2:
+        # an effect on the scan clock acts on the nominal clock, not on the log's stamps that already carry one
+        period = 1.0 / sensors.laser.rate_hz
+        scan_t = scan_t[0] + np.arange(int(np.floor((scan_t[-1] - scan_t[0]) / period)) + 1) * period
     odom_t = window(log.odometry.stamps_ns) if log.odometry is not None else None
     if odom_t is None or odom_t.size < 2:
         odom_t = window(scans)
-    schedule = Schedule(t0, window(scans), odom_t,
+    schedule = Schedule(t0, scan_t, odom_t,
                         sonar_t=window(log.sonar.stamps_ns) if log.sonar is not None else None,
                         ground_truth_t=window(ps))
     sim = simulate(world, motion, (), SimConfig(sensors, tuple(effects), seed), schedule)

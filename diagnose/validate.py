@@ -34,7 +34,8 @@ from .where import where
 # effect name -> the stage a diagnosis should name
 EFFECT_STAGE = {
     "odom-systematic": "odometry", "odom-random": "odometry",
-    "latency": "timing", "time-offset": "timing", "motion-distortion": "timing",
+    "latency": "timing", "time-offset": "timing", "motion-distortion": "timing", "stamp-jitter": "timing",
+    "scan-drop": "timing",
     "range-bias": "laser", "range-noise": "laser", "mixed-pixels": "laser", "dropout": "laser",
     "mount-offset": "laser",
     "smoke": "environment", "glass": "environment",
@@ -45,13 +46,21 @@ EFFECT_STAGE = {
 EFFECT_KEY = {"latency": "scan-odometry lag", "time-offset": "scan-odometry lag", "motion-distortion": "sweep skew"}
 
 # effects "which" can name, with the name it gives them (latency is the positive time offset)
-WHICH_NAMES = {"odom-systematic": "odom-systematic", "latency": "time-offset", "time-offset": "time-offset",
+WHICH_NAMES = {"odom-systematic": "odom-systematic", "odom-random": "odom-random", "latency": "time-offset", "time-offset": "time-offset",
                "range-bias": "range-bias", "range-noise": "range-noise", "mixed-pixels": "mixed-pixels",
-               "dropout": "dropout", "mount-offset": "mount-offset"}
+               "dropout": "dropout", "mount-offset": "mount-offset", "motion-distortion": "motion-distortion",
+               "stamp-jitter": "stamp-jitter", "scan-drop": "scan-drop"}
 # the value of each parameter at which the effect does nothing, and the magnitude its typical range reaches
 NEUTRAL = {"Ed": 1.0, "Eb": 1.0, "scale": 1.0}
-TYPICAL = {"Ed": 0.01, "Eb": 0.03, "s": 0.3, "bias": 0.03, "scale": 0.01, "sigma0": 0.03, "sigma1": 0.01,
-           "p": 0.8, "p_grazing": 1.0, "x": 0.03, "y": 0.03, "yaw": 0.03}
+TYPICAL = {  # (effect, parameter) -> the largest magnitude its typical real range reaches
+    ("odom-systematic", "Ed"): 0.01, ("odom-systematic", "Eb"): 0.03,
+    ("odom-random", "a1"): 0.04, ("odom-random", "a2"): 0.01, ("odom-random", "a3"): 0.01,
+    ("odom-random", "a4"): 0.01, ("time-offset", "s"): 0.3, ("latency", "s"): 0.3,
+    ("range-bias", "bias"): 0.03, ("range-bias", "scale"): 0.01,
+    ("range-noise", "sigma0"): 0.03, ("range-noise", "sigma1"): 0.01, ("mixed-pixels", "p"): 0.8,
+    ("dropout", "p"): 0.01, ("dropout", "p_grazing"): 1.0, ("mount-offset", "x"): 0.03,
+    ("mount-offset", "y"): 0.03, ("mount-offset", "yaw"): 0.03, ("stamp-jitter", "sigma"): 0.03,
+    ("scan-drop", "p"): 0.1}
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,11 +82,16 @@ def draw_effect(rng: np.random.Generator, name: str) -> str:
     u = lambda a, b: float(rng.uniform(a, b))
     if name == "odom-systematic":
         return f"odom-systematic:Ed={1 + _sign(rng) * u(0.002, 0.01):.4f},Eb={1 + _sign(rng) * u(0.0, 0.03):.4f}"
-    if name == "odom-random":
-        k = u(0.3, 2.0)
-        return f"odom-random:a1={0.02 * k:.4f},a2={0.005 * k:.4f},a3={0.005 * k:.4f},a4={0.005 * k:.4f}"
+    if name == "odom-random":  # rotation and translation families scaled apart, each ratio off the default too
+        kr, kt = u(0.3, 2.0), u(0.3, 2.0)
+        return (f"odom-random:a1={0.02 * kr * u(0.6, 1.5):.5f},a2={0.005 * kr:.5f},a3={0.005 * kt:.5f},"
+                f"a4={0.005 * kt * u(0.6, 1.5):.5f}")
     if name == "latency":
         return f"latency:s={u(0.03, 0.3):.3f}"
+    if name == "stamp-jitter":
+        return f"stamp-jitter:sigma={u(0.005, 0.03):.4f}"
+    if name == "scan-drop":
+        return f"scan-drop:p={u(0.01, 0.1):.3f}"
     if name == "time-offset":
         return f"time-offset:s={_sign(rng) * u(0.03, 0.3):.3f}"
     if name == "range-bias":
@@ -148,13 +162,15 @@ def parameter_errors(true_spec: str, fitted: dict[str, float]) -> dict[str, floa
     """Per parameter, |fitted - true| over the size of the true effect (its distance from doing nothing), the
     size floored at a quarter of the typical magnitude so that a parameter drawn near zero is not divided by
     nothing."""
-    eff = parse_effect(true_spec).resolved()
+    effect = parse_effect(true_spec)
+    eff = effect.resolved()
     out = {}
     for k, v in fitted.items():
-        if k not in eff or k not in TYPICAL:
+        typical = TYPICAL.get((effect.NAME, k))
+        if k not in eff or typical is None:
             continue
         t = float(eff[k])
-        size = max(abs(t - NEUTRAL.get(k, 0.0)), 0.25 * TYPICAL[k])
+        size = max(abs(t - NEUTRAL.get(k, 0.0)), 0.25 * typical)
         out[k] = abs(v - t) / size
     return out
 
@@ -213,7 +229,10 @@ def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...]) -> dict
 def which_main(args: argparse.Namespace) -> int:
     rows = []
     mappers = tuple(m for m in args.mappers.split(",") if m)
-    for c in which_cases(args.trials, args.seed):
+    part, _, parts = args.shard.partition("/")
+    for n, c in enumerate(which_cases(args.trials, args.seed)):
+        if n % int(parts) != int(part):
+            continue
         row = run_which_case(c, args.duration, mappers)
         rows.append(row)
         print(json.dumps(row, default=float) if args.json else
@@ -250,6 +269,8 @@ def main(argv: list[str] | None = None) -> int:
                     "effect ranked first, its parameter error and the gap closed")
     ap.add_argument("--mappers", default="karto,odometry",
                     help="with --which: mappers whose ATE and kNN gaps are closed (comma list)")
+    ap.add_argument("--shard", default="0/1", metavar="I/N", help="with --which: run only cases I, I+N, ... (to "
+                    "spread one draw over N processes)")
     args = ap.parse_args(argv)
     if args.which:
         return which_main(args)

@@ -6,6 +6,8 @@ produces it, in the effect's own units:
 - ``odom-systematic``: UMBmark (Borenstein & Feng 1996) to first order, the heading drift per metre c is
   -(Ed - 1) / (2 b) and the rotation scale error k is Eb - 1, with b the nominal half axle;
 - ``time-offset``: the scan-odometry lag, of either sign (``latency`` is its positive case, the same effect);
+- ``stamp-jitter``: the robust spread of the scan periods over sqrt 2 (independent stamp errors);
+- ``scan-drop``: the share of missing scans;
 - ``motion-distortion``: a sweep skew near one;
 - ``range-bias``, ``mount-offset``: the joint laser fit's bias, scale and mount;
 - ``range-noise``: sigma(r) = sigma0 + sigma1 r fitted to the noise by range;
@@ -53,6 +55,9 @@ class Candidate:
     params: dict[str, float]
     ci: dict[str, tuple[float, float]]
     source: tuple[str, ...]  # the statistics it comes from
+    # (param, anchor, factor): param = factor x anchor, where the statistics pin down fewer numbers than the
+    # effect has parameters (odom-random's four variances from two noise statistics)
+    tied: tuple[tuple[str, str, float], ...] = ()
 
     @property
     def spec(self) -> str:
@@ -116,10 +121,20 @@ def candidates(w: Where) -> list[Candidate]:
                                                  "Eb": 1.0 + k.difference},
                              {"Ed": ci(c, lambda v: 1.0 - 2 * HALF_AXLE_M * v), "Eb": ci(k, lambda v: 1.0 + v)},
                              ("heading drift per metre", "rotation scale error")))
+    if (sig("translation noise") or sig("rotation noise")) and w.odometry is not None:
+        out.append(_odom_random(w, s["translation noise"], s["rotation noise"]))
     if sig("scan-odometry lag"):
         lag = s["scan-odometry lag"]
         out.append(Candidate("time-offset", {"s": lag.difference}, {"s": ci(lag, lambda v: v)},
                              ("scan-odometry lag",)))
+    if sig("scan stamp jitter"):  # the robust spread of periods of independent stamp errors is sigma sqrt(2)
+        j = s["scan stamp jitter"]
+        out.append(Candidate("stamp-jitter", {"sigma": max(j.difference, 0.0) / math.sqrt(2.0)},
+                             {"sigma": ci(j, lambda v: max(v, 0.0) / math.sqrt(2.0))}, ("scan stamp jitter",)))
+    if sig("dropped scans"):
+        dr = s["dropped scans"]
+        out.append(Candidate("scan-drop", {"p": float(np.clip(dr.difference, 0.0, 1.0))},
+                             {"p": ci(dr, lambda v: float(np.clip(v, 0.0, 1.0)))}, ("dropped scans",)))
     if sig("sweep skew") and s["sweep skew"].difference > 0.5:
         out.append(Candidate("motion-distortion", {}, {}, ("sweep skew",)))
     fit = w.laser.fit
@@ -168,6 +183,49 @@ def candidates(w: Where) -> list[Candidate]:
     for c in out:
         parse_effect(c.spec)  # every candidate is a valid catalogue spec
     return out
+
+
+def _odom_random(w: Where, t: Statistic, r: Statistic) -> Candidate:
+    """odom-random from the excess noise per square root of travel and turn (Thrun et al. 2005, Table 5.6 model).
+
+    Summed over a segment's increments, the model's translation variance is a3 x (increment length delta) per
+    metre of straight travel, and its heading variance 2 a2 delta per metre plus a1 x (turn per increment) per
+    radian turned. With a4 = a3 and a1 = 4 a2 (the catalogue's default ratios: two statistics pin down two
+    numbers), the excess variance of the log over the twin gives a3 and a2."""
+    o = w.odometry
+    assert o is not None
+    lengths, turns = o.seg_length, np.abs(o.seg_turn)
+    delta, turn_inc = _increments(w)
+    f_dist = float(lengths.sum() / max(lengths.sum() + turns.sum(), 1e-9))
+
+    def excess(st: Statistic, v: float) -> float:
+        return max((st.twin + v) ** 2 - st.twin**2, 0.0) if math.isfinite(st.twin) else max(v, 0.0) ** 2
+
+    per_a2 = 2.0 * delta * f_dist + 4.0 * turn_inc * (1.0 - f_dist)
+    a3 = lambda v: excess(t, v) / max(delta, 1e-6)
+    a2 = lambda v: excess(r, v) / max(per_a2, 1e-6)
+    ci = lambda st, f: (f(st.ci_low), f(st.ci_high)) if math.isfinite(st.ci_low) else (f(st.difference),) * 2
+    lo3, hi3 = ci(t, a3)
+    lo2, hi2 = ci(r, a2)
+    p3, p2 = a3(t.difference), a2(r.difference)
+    return Candidate("odom-random", {"a1": 4.0 * p2, "a2": p2, "a3": p3, "a4": p3},
+                     {"a1": (4.0 * lo2, 4.0 * hi2), "a2": (lo2, hi2), "a3": (lo3, hi3), "a4": (lo3, hi3)},
+                     ("translation noise", "rotation noise"), (("a1", "a2", 4.0), ("a4", "a3", 1.0)))
+
+
+def _increments(w: Where) -> tuple[float, float]:
+    """The twin's mean odometry increment while moving (m) and while turning (rad)."""
+    from smokenav.datasets.sim.simulate import to_log
+
+    odo = to_log(w.twin).odometry
+    if odo is None or len(odo.stamps_ns) < 3:
+        return 0.01, 0.01
+    d = np.diff(odo.poses, axis=0)
+    step = np.hypot(d[:, 0], d[:, 1])
+    turn = np.abs(np.angle(np.exp(1j * d[:, 2])))
+    moving, turning = step > 1e-4, turn > 1e-4
+    return (float(step[moving].mean()) if moving.any() else 0.01,
+            float(turn[turning].mean()) if turning.any() else 0.01)
 
 
 def remaining(real: tuple[Statistic, ...], simulated: tuple[Statistic, ...]) -> float:

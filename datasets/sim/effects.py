@@ -66,6 +66,13 @@ class Effect:
     def distorts_motion(self) -> bool:
         return False
 
+    def scan_clock(self, scan_t: FloatArray, rng: np.random.Generator) -> tuple[NDArray[np.bool_], FloatArray]:
+        """Which scans reach the log, and how far each one's stamp is off its nominal time (s)."""
+        return np.ones(scan_t.shape, dtype=bool), np.zeros(scan_t.shape)
+
+    def changes_scan_clock(self) -> bool:
+        return type(self).scan_clock is not Effect.scan_clock
+
     def odometry_step(self, ds: FloatArray, dth: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Systematic change of the true wheel-arc increments of every integration step."""
         return ds, dth
@@ -305,6 +312,36 @@ class TimeOffset(Effect):
 
 
 @dataclass(frozen=True)
+class StampJitter(Effect):
+    """Each scan's stamp is off its measurement time by zero-mean Gaussian noise (a driver that stamps when it
+    reads the serial or USB buffer), clipped at 0.45 of the period so stamps stay in order."""
+
+    NAME: ClassVar[str] = "stamp-jitter"
+    SUMMARY: ClassVar[str] = "scan stamps scattered around the measurement times"
+    sigma: float = param(0.01, "standard deviation of the stamp error", "s", "0.005-0.03")
+
+    def scan_clock(self, scan_t: FloatArray, rng: np.random.Generator) -> tuple[NDArray[np.bool_], FloatArray]:
+        period = float(np.median(np.diff(scan_t))) if scan_t.size > 1 else 0.1
+        off = np.clip(rng.normal(0.0, self.sigma, scan_t.shape), -0.45 * period, 0.45 * period)
+        return np.ones(scan_t.shape, dtype=bool), off
+
+
+@dataclass(frozen=True)
+class ScanDrop(Effect):
+    """Scans lost between the laser and the log (a full buffer, a slow recorder), each with probability p."""
+
+    NAME: ClassVar[str] = "scan-drop"
+    SUMMARY: ClassVar[str] = "scans missing from the log"
+    p: float = param(0.05, "probability that a scan is lost", "1", "0.01-0.1")
+
+    def scan_clock(self, scan_t: FloatArray, rng: np.random.Generator) -> tuple[NDArray[np.bool_], FloatArray]:
+        keep = rng.random(scan_t.shape) >= self.p
+        if keep.size:
+            keep[0] = True  # the log starts with a scan
+        return keep, np.zeros(scan_t.shape)
+
+
+@dataclass(frozen=True)
 class MountOffset(Effect):
     """The laser sits elsewhere than /tf_static says."""
 
@@ -391,7 +428,7 @@ class SmokeSensorLag(Effect):
 CATALOGUE: dict[str, type[Effect]] = {
     c.NAME: c
     for c in (OdomSystematic, OdomRandom, RangeNoise, RangeBias, Dropout, MixedPixels, NoReturnEncoding,
-              MotionDistortion, Latency, TimeOffset, MountOffset, Smoke, Glass, SonarSpecular, SonarMultipath,
+              MotionDistortion, Latency, TimeOffset, StampJitter, ScanDrop, MountOffset, Smoke, Glass, SonarSpecular, SonarMultipath,
               SonarCrosstalk, SmokeSensorLag)
 }
 

@@ -132,9 +132,14 @@ def simulate(world: World | GridWorld, motion: Motion, smoke: tuple[SmokeZone, .
     # a schedule gives the scans' header stamps; with latency (a time offset) they were measured that much earlier
     scan_t = (_times(motion.duration - sweep, lp.rate_hz, 0.05 + max(0.0, -latency)) if schedule is None
               else schedule.scan_t - latency)  # stamped early (a negative offset): start once stamps are >= 0
+    stamp_off = np.zeros(scan_t.shape)
+    for e in effects:  # lost scans and scattered stamps
+        if e.changes_scan_clock():
+            keep, off = e.scan_clock(scan_t, rngs[e.NAME])
+            scan_t, stamp_off = scan_t[keep], (stamp_off + off)[keep]
     scans: list[LaserScan] = []
     beam_dt = np.arange(geom.beams) * geom.time_increment if distort else np.zeros(geom.beams)
-    for tk in scan_t:
+    for tk, dk in zip(scan_t, stamp_off, strict=True):
         base = motion.pose_at(tk + beam_dt)
         laser = se2_compose(base, actual.as_array()[None])
         ang = laser[:, 2] + beam_angles
@@ -153,9 +158,9 @@ def simulate(world: World | GridWorld, motion: Motion, smoke: tuple[SmokeZone, .
         for e in effects:
             if e.STAGE >= 90:
                 e.laser(st, rngs[e.NAME], ctx)
-        stamp = t0_ns + int(round((tk + latency) * NS))
+        stamp = t0_ns + int(round((tk + latency + dk) * NS))
         scans.append(LaserScan(stamp, st.ranges.astype(np.float32), geom))
-    header_t = scan_t + latency
+    header_t = scan_t + latency + stamp_off
     truth = Trajectory2D(np.array([s.stamp_ns for s in scans], dtype=np.int64), motion.pose_at(header_t), "map")
 
     # --- odometry ----------------------------------------------------------

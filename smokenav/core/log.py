@@ -13,7 +13,7 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -189,6 +189,34 @@ class ShiftedScanSource:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class WindowScanSource:
+    """Another source's scans stamped in [first_ns, last_ns]."""
+
+    base: ScanSource
+    first_ns: int
+    last_ns: int
+
+    def _inside(self, stamps: NDArray[np.int64]) -> NDArray[np.bool_]:
+        return (stamps >= self.first_ns) & (stamps <= self.last_ns)
+
+    @property
+    def stamps_ns(self) -> NDArray[np.int64]:
+        s = self.base.stamps_ns
+        return s[self._inside(s)]
+
+    def __len__(self) -> int:
+        return int(self._inside(self.base.stamps_ns).sum())
+
+    def iter_scans(self) -> Iterator[LaserScan]:
+        return (s for s in self.base.iter_scans() if self.first_ns <= s.stamp_ns <= self.last_ns)
+
+    def sample(self, count: int) -> list[LaserScan]:
+        n = len(self)
+        keep = set(np.unique(np.linspace(0, n - 1, num=min(count, n)).astype(int)).tolist()) if n else set()
+        return [s for i, s in enumerate(self.iter_scans()) if i in keep]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class ScanArrays:
     """A whole log as arrays, for bulk use (needs a constant beam count)."""
 
@@ -243,6 +271,33 @@ class Log:
             conf = ConfidenceTrack(conf.stamps_ns + np.int64(shift), conf.values)
         return replace(self, source=ShiftedScanSource(self.source, shift), confidence=conf,
                        warnings=[*self.warnings, f"scan stamps shifted by {-offset_s:+.4f} s (--time-shift)"])
+
+    def time_window(self, first_ns: int, last_ns: int, margin_s: float = 1.0) -> Log:
+        """The scans stamped in [first_ns, last_ns], with the other tracks kept ``margin_s`` beyond (so the
+        window's first and last scans still interpolate odometry and ground truth)."""
+        n = int(((self.scan_stamps_ns >= first_ns) & (self.scan_stamps_ns <= last_ns)).sum())
+        if n == 0:
+            raise UsageError(f"{self.path or 'log'}: no scans between {first_ns / NS:.3f} and {last_ns / NS:.3f} s")
+        m = int(margin_s * NS)
+        lo, hi = first_ns - m, last_ns + m
+
+        def cut(track: Any) -> Any:
+            if track is None:
+                return None
+            k = (track.stamps_ns >= lo) & (track.stamps_ns <= hi)
+            if isinstance(track, PoseTrack):
+                return replace(track, stamps_ns=track.stamps_ns[k], poses=track.poses[k])
+            if isinstance(track, SonarTrack):
+                return SonarTrack(track.stamps_ns[k], track.points[k], track.ring)
+            if isinstance(track, ScalarTrack):
+                return ScalarTrack(track.stamps_ns[k], track.values[k])
+            return ConfidenceTrack(track.stamps_ns[k], tuple(v for v, keep in zip(track.values, k, strict=True)
+                                                             if keep))
+
+        return replace(self, source=WindowScanSource(self.source, first_ns, last_ns), odometry=cut(self.odometry),
+                       ground_truth=cut(self.ground_truth), sonar=cut(self.sonar), smoke=cut(self.smoke),
+                       confidence=cut(self.confidence),
+                       warnings=[*self.warnings, f"scans from {first_ns / NS:.3f} to {last_ns / NS:.3f} s only"])
 
     # --- sizes and stamps ---------------------------------------------------
     def __len__(self) -> int:
