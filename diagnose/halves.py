@@ -15,6 +15,8 @@ from pathlib import Path
 
 from smokenav.core.io import atomic_write_text
 
+from .validate import GAP_FLOOR
+
 
 def main(argv: list[str] | None = None) -> int:
     from smokenav.datasets.open import open_log
@@ -55,8 +57,14 @@ def main(argv: list[str] | None = None) -> int:
         out["second_half"] = {"gap": d2.as_dict()["gap"], "verdict": list(d2.verdict)}
     atomic_write_text(args.output / "halves.json", json.dumps(out, indent=2, sort_keys=True, default=float) + "\n")
     for m, g in (out.get("second_half") or {}).get("gap", {}).items():
-        print(f"{m}: second-half {g['metric']} gap {g['gap']}, with the first half's top effect {g['after_top']} "
-              f"(closed {g['closed_top']}), with its set {g['after_all']} (closed {g['closed_all']})")
+        if g.get("error") or g["gap"] is None:
+            print(f"{m}: no gap ({g.get('error') or 'not measured'})")
+        elif abs(g["gap"]) < GAP_FLOOR.get(g["metric"], 0.0):
+            print(f"{m}: second-half {g['metric']} gap {g['gap']:+.4f} is below {GAP_FLOOR[g['metric']]}: no gap to close")
+        else:
+            print(f"{m}: second-half {g['metric']} gap {g['gap']:+.4f}; with the first half's top effect "
+                  f"{g['after_top']:+.4f} (closed {g['closed_top']:.0%}), with its set {g['after_all']:+.4f} "
+                  f"(closed {g['closed_all']:.0%})")
     return 0
 
 

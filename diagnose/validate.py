@@ -175,10 +175,11 @@ def parameter_errors(true_spec: str, fitted: dict[str, float]) -> dict[str, floa
     return out
 
 
-def which_cases(count: int, seed: int) -> Iterator[Case]:
-    """Single-effect cases over every effect "which" can name, each with its own world, laser and magnitude."""
+def which_cases(count: int, seed: int, names: list[str] | None = None) -> Iterator[Case]:
+    """Single-effect cases over every effect "which" can name (or ``names``), each with its own world, laser and
+    magnitude."""
     rng = np.random.default_rng(seed)
-    names = list(WHICH_NAMES)
+    names = names or list(WHICH_NAMES)
     for n in range(count):
         eff = names[n % len(names)]
         world, trial = f"gen-{KINDS[int(rng.integers(len(KINDS)))]}-{int(rng.integers(10_000, 20_000))}", "tour"
@@ -187,7 +188,8 @@ def which_cases(count: int, seed: int) -> Iterator[Case]:
         yield Case(f"{n}:{world}/{laser}/{spec}", world, trial, laser, spec, EFFECT_STAGE[eff], int(rng.integers(2**31)))
 
 
-def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...]) -> dict[str, object]:
+def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_model: str = "segments"
+                   ) -> dict[str, object]:
     """The case diagnosed blind: the effect ranked first, its parameter errors, and the gap each mapper's ATE
     has between the log and the ideal twin, before and with the top effect in the twin."""
     from .gap import mapper_gaps
@@ -200,8 +202,9 @@ def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...]) -> dict
     sensors = replace(RobotSensors(sonar=None), laser=LASER_MODELS[c.laser])
     sim = simulate(sc.world, motion, (), SimConfig(sensors, (parse_effect(c.effect),), c.seed))
     log = to_log(sim)
-    w = where(log, sc.world, sim.truth, seed=0)
-    ranked = rank(log, sc.world, sim.truth, w, seed=0)
+    world = GridWorld(c.world, sc.world.ground_truth_map(0.05)) if world_model == "grid" else sc.world
+    w = where(log, world, sim.truth, seed=0)
+    ranked = rank(log, world, sim.truth, w, seed=0)
     want = WHICH_NAMES[c.effect.partition(":")[0]]
     key = EFFECT_KEY.get(c.effect.partition(":")[0])
     observable = key is None or any(s.name == key and math.isfinite(s.difference) for s in w.statistics)
@@ -217,7 +220,7 @@ def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...]) -> dict
         runs: dict = {}
         gt = sc.world.ground_truth_map()
         before = mapper_gaps(mappers, log, twin_log, sim.truth, w.twin.truth, gt, gt, runs=runs)
-        eff_twin, _ = build_twin(log, sc.world, sim.truth, (parse_effect(top.spec),), seed=1)
+        eff_twin, _ = build_twin(log, world, sim.truth, (parse_effect(top.spec),), seed=1)
         after = mapper_gaps(mappers, log, to_log(eff_twin), sim.truth, eff_twin.truth, gt, gt, runs=runs)
         row["gaps"] = {f"{b.mapper}/{m}": {"before": b.metrics_log[m] - b.metrics_twin[m],
                                            "after": a.metrics_log[m] - a.metrics_twin[m]}
@@ -230,10 +233,14 @@ def which_main(args: argparse.Namespace) -> int:
     rows = []
     mappers = tuple(m for m in args.mappers.split(",") if m)
     part, _, parts = args.shard.partition("/")
-    for n, c in enumerate(which_cases(args.trials, args.seed)):
+    only = [e for e in args.effects.split(",") if e] or None
+    for e in only or ():
+        if e not in WHICH_NAMES:
+            raise SystemExit(f"--effects: {e!r} is not one of {', '.join(WHICH_NAMES)}")
+    for n, c in enumerate(which_cases(args.trials, args.seed, only)):
         if n % int(parts) != int(part):
             continue
-        row = run_which_case(c, args.duration, mappers)
+        row = run_which_case(c, args.duration, mappers, args.world_model)
         rows.append(row)
         print(json.dumps(row, default=float) if args.json else
               f"{'ok ' if row['ok'] else 'BAD'} {row['case']}: named {row['named']} {row['params']} "
@@ -269,6 +276,7 @@ def main(argv: list[str] | None = None) -> int:
                     "effect ranked first, its parameter error and the gap closed")
     ap.add_argument("--mappers", default="karto,odometry",
                     help="with --which: mappers whose ATE and kNN gaps are closed (comma list)")
+    ap.add_argument("--effects", default="", metavar="A,B", help="with --which: only these effects (default all)")
     ap.add_argument("--shard", default="0/1", metavar="I/N", help="with --which: run only cases I, I+N, ... (to "
                     "spread one draw over N processes)")
     args = ap.parse_args(argv)

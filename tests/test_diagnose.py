@@ -276,6 +276,7 @@ def test_a_ros2_log_gets_a_ros2_twin(tmp_path) -> None:
     ("time-offset:s=-0.08", "time-offset", {"s": -0.08}),  # scans stamped before they were measured
     ("odom-systematic:Ed=1.006,Eb=1.02", "odom-systematic", {"Ed": 1.006, "Eb": 1.02}),
     ("range-noise:sigma0=0.015,sigma1=0.003", "range-noise", {"sigma0": 0.015, "sigma1": 0.003}),
+    ("stamp-jitter:sigma=0.015", "stamp-jitter", {"sigma": 0.015}),  # on the nominal clock in the twin
 ])
 def test_which_recovers_a_known_effect_and_its_parameters(effect: str, name: str, expect: dict[str, float]) -> None:
     """The withheld effect is the top candidate, its parameters are recovered (within 10 % of the effect's size,
