@@ -62,9 +62,10 @@ def main(argv: list[str] | None = None) -> int:
         elif abs(g["gap"]) < GAP_FLOOR.get(g["metric"], 0.0):
             print(f"{m}: second-half {g['metric']} gap {g['gap']:+.4f} is below {GAP_FLOOR[g['metric']]}: no gap to close")
         else:
+            f = lambda v, spec: "n/a" if v is None else format(v, spec)
             print(f"{m}: second-half {g['metric']} gap {g['gap']:+.4f}; with the first half's top effect "
-                  f"{g['after_top']:+.4f} (closed {g['closed_top']:.0%}), with its set {g['after_all']:+.4f} "
-                  f"(closed {g['closed_all']:.0%})")
+                  f"{f(g['after_top'], '+.4f')} (closed {f(g['closed_top'], '.0%')}), with its set "
+                  f"{f(g['after_all'], '+.4f')} (closed {f(g['closed_all'], '.0%')})")
     return 0
 
 
