@@ -188,6 +188,54 @@ def which_cases(count: int, seed: int, names: list[str] | None = None) -> Iterat
         yield Case(f"{n}:{world}/{laser}/{spec}", world, trial, laser, spec, EFFECT_STAGE[eff], int(rng.integers(2**31)))
 
 
+def pair_cases(count: int, seed: int) -> Iterator[Case]:
+    """Two withheld effects per case, from two different stages (odometry, timing, laser), so that each is seen
+    through statistics of its own; ``Case.effect`` holds both specs joined by ';'."""
+    rng = np.random.default_rng(seed)
+    by_stage: dict[str, list[str]] = {}
+    for e in WHICH_NAMES:
+        if e != "latency":  # time-offset covers it
+            by_stage.setdefault(EFFECT_STAGE[e], []).append(e)
+    stages = sorted(by_stage)
+    for n in range(count):
+        a, b = rng.choice(len(stages), size=2, replace=False)
+        ea = by_stage[stages[a]][int(rng.integers(len(by_stage[stages[a]])))]
+        eb = by_stage[stages[b]][int(rng.integers(len(by_stage[stages[b]])))]
+        world = f"gen-{KINDS[int(rng.integers(len(KINDS)))]}-{int(rng.integers(20_000, 30_000))}"
+        laser = list(LASER_MODELS)[int(rng.integers(len(LASER_MODELS)))]
+        spec = f"{draw_effect(rng, ea)};{draw_effect(rng, eb)}"
+        yield Case(f"{n}:{world}/{laser}/{spec}", world, "tour", laser, spec, "", int(rng.integers(2**31)))
+
+
+def run_pair_case(c: Case, duration_s: float, world_model: str = "segments") -> dict[str, object]:
+    """The selected set of a two-effect case against the two withheld effects, with each one's parameter error."""
+    from .select import select
+    from .which import rank
+
+    sc = scenario(c.world)
+    tr = sc.trial(c.trial)
+    motion = drive(tr.start, tr.waypoints, DriveParams(max_duration_s=duration_s))
+    sensors = replace(RobotSensors(sonar=None), laser=LASER_MODELS[c.laser])
+    specs = c.effect.split(";")
+    sim = simulate(sc.world, motion, (), SimConfig(sensors, tuple(parse_effect(x) for x in specs), c.seed))
+    log = to_log(sim)
+    world = GridWorld(c.world, sc.world.ground_truth_map(0.05)) if world_model == "grid" else sc.world
+    w = where(log, world, sim.truth, seed=0)
+    ranked = rank(log, world, sim.truth, w, seed=0)
+    es = select(log, world, sim.truth, w, ranked, seed=0)
+    got = {m.name: m for m in es.members}
+    want = [WHICH_NAMES[x.partition(":")[0]] for x in specs]
+    observable = [EFFECT_KEY.get(x.partition(":")[0]) is None
+                  or any(s.name == EFFECT_KEY[x.partition(":")[0]] and math.isfinite(s.difference) for s in w.statistics)
+                  for x in specs]
+    errs = {n: parameter_errors(x, got[n].params) for n, x in zip(want, specs, strict=True) if n in got}
+    return {"case": c.name, "effects": want, "observable": observable, "selected": list(got),
+            "found": [n in got for n in want], "extra": [n for n in got if n not in want],
+            "param_error": errs, "share": es.share,
+            "shapley_share": {m.name: v / es.discrepancy_before if es.discrepancy_before else 0.0
+                              for m, v in zip(es.members, es.shapley, strict=True)}}
+
+
 def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_model: str = "segments"
                    ) -> dict[str, object]:
     """The case diagnosed blind: the effect ranked first, its parameter errors, and the gap each mapper's ATE
@@ -227,6 +275,27 @@ def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_m
                        for b, a in zip(before, after, strict=True) for m in b.metrics_log
                        if m in b.metrics_twin and m in a.metrics_twin}
     return row
+
+
+def pairs_main(args: argparse.Namespace) -> int:
+    rows = []
+    part, _, parts = args.shard.partition("/")
+    for n, c in enumerate(pair_cases(args.trials, args.seed)):
+        if n % int(parts) != int(part):
+            continue
+        row = run_pair_case(c, args.duration, args.world_model)
+        rows.append(row)
+        print(json.dumps(row, default=float) if args.json else
+              f"{row['case']}: selected {row['selected']} (found {row['found']}, observable {row['observable']}) "
+              f"errors {row['param_error']}", flush=True)
+    seen = [(r, i) for r in rows for i in range(2) if r["observable"][i]]
+    found = sum(1 for r, i in seen if r["found"][i])
+    both = [r for r in rows if all(r["observable"])]
+    extra = sum(len(r["extra"]) for r in rows)
+    print(f"\nwithheld effects found in the set: {found}/{len(seen)} observable; both found in "
+          f"{sum(1 for r in both if all(r['found']))}/{len(both)} cases; {extra} effects selected that were not "
+          "withheld")
+    return 0
 
 
 def which_main(args: argparse.Namespace) -> int:
@@ -279,7 +348,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--effects", default="", metavar="A,B", help="with --which: only these effects (default all)")
     ap.add_argument("--shard", default="0/1", metavar="I/N", help="with --which: run only cases I, I+N, ... (to "
                     "spread one draw over N processes)")
+    ap.add_argument("--pairs", action="store_true", help="with --which: two withheld effects per case, scored by "
+                    "the selected set")
     args = ap.parse_args(argv)
+    if args.which and args.pairs:
+        return pairs_main(args)
     if args.which:
         return which_main(args)
     rows = []
