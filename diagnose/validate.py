@@ -78,36 +78,38 @@ def _sign(rng: np.random.Generator) -> float:
     return 1.0 if rng.random() < 0.5 else -1.0
 
 
+# per effect and parameter: (low, high, random sign, added to the draw, decimals) of its typical real range; the
+# draw is offset + sign * uniform(low, high)
+DRAWS: dict[str, dict[str, tuple[float, float, bool, float, int]]] = {
+    "odom-systematic": {"Ed": (0.002, 0.01, True, 1.0, 4), "Eb": (0.0, 0.03, True, 1.0, 4)},
+    "latency": {"s": (0.03, 0.3, False, 0.0, 3)},
+    "time-offset": {"s": (0.03, 0.3, True, 0.0, 3)},
+    "stamp-jitter": {"sigma": (0.005, 0.03, False, 0.0, 4)},
+    "scan-drop": {"p": (0.01, 0.1, False, 0.0, 3)},
+    "range-bias": {"bias": (0.01, 0.03, True, 0.0, 4), "scale": (0.0, 0.01, True, 1.0, 4)},
+    "range-noise": {"sigma0": (0.005, 0.03, False, 0.0, 4), "sigma1": (0.0, 0.01, False, 0.0, 4)},
+    "mixed-pixels": {"p": (0.2, 0.8, False, 0.0, 3)},
+    "dropout": {"p": (0.001, 0.01, False, 0.0, 4), "p_grazing": (0.5, 1.0, False, 0.0, 3)},
+    "mount-offset": {"x": (0.005, 0.03, True, 0.0, 4), "y": (0.0, 0.03, True, 0.0, 4),
+                     "yaw": (0.005, 0.03, True, 0.0, 4)},
+    "glass": {"p_pass": (0.3, 0.95, False, 0.0, 3)},
+}
+
+
 def draw_effect(rng: np.random.Generator, name: str) -> str:
-    u = lambda a, b: float(rng.uniform(a, b))
-    if name == "odom-systematic":
-        return f"odom-systematic:Ed={1 + _sign(rng) * u(0.002, 0.01):.4f},Eb={1 + _sign(rng) * u(0.0, 0.03):.4f}"
+    """A catalogue spec of ``name`` with parameters drawn from their typical real ranges."""
     if name == "odom-random":  # rotation and translation families scaled apart, each ratio off the default too
+        u = lambda a, b: float(rng.uniform(a, b))
         kr, kt = u(0.3, 2.0), u(0.3, 2.0)
         return (f"odom-random:a1={0.02 * kr * u(0.6, 1.5):.5f},a2={0.005 * kr:.5f},a3={0.005 * kt:.5f},"
                 f"a4={0.005 * kt * u(0.6, 1.5):.5f}")
-    if name == "latency":
-        return f"latency:s={u(0.03, 0.3):.3f}"
-    if name == "stamp-jitter":
-        return f"stamp-jitter:sigma={u(0.005, 0.03):.4f}"
-    if name == "scan-drop":
-        return f"scan-drop:p={u(0.01, 0.1):.3f}"
-    if name == "time-offset":
-        return f"time-offset:s={_sign(rng) * u(0.03, 0.3):.3f}"
-    if name == "range-bias":
-        return f"range-bias:bias={_sign(rng) * u(0.01, 0.03):.4f},scale={1 + _sign(rng) * u(0.0, 0.01):.4f}"
-    if name == "range-noise":
-        return f"range-noise:sigma0={u(0.005, 0.03):.4f},sigma1={u(0.0, 0.01):.4f}"
-    if name == "mixed-pixels":
-        return f"mixed-pixels:p={u(0.2, 0.8):.3f}"
-    if name == "dropout":
-        return f"dropout:p={u(0.001, 0.01):.4f},p_grazing={u(0.5, 1.0):.3f}"
-    if name == "mount-offset":
-        return (f"mount-offset:x={_sign(rng) * u(0.005, 0.03):.4f},y={_sign(rng) * u(0.0, 0.03):.4f},"
-                f"yaw={_sign(rng) * u(0.005, 0.03):.4f}")
-    if name == "glass":
-        return f"glass:p_pass={u(0.3, 0.95):.3f}"
-    return name
+    if name not in DRAWS:
+        return name
+    parts = []
+    for key, (lo, hi, signed, offset, decimals) in DRAWS[name].items():
+        sign = _sign(rng) if signed else 1.0
+        parts.append(f"{key}={offset + sign * float(rng.uniform(lo, hi)):.{decimals}f}")
+    return f"{name}:{','.join(parts)}"
 
 
 def cases(count: int, seed: int) -> Iterator[Case]:
