@@ -72,7 +72,9 @@ def select(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, ran
 
     say = progress or (lambda _s: None)
     before = discrepancy(w.statistics)
-    pool = [r.candidate for r in ranked if r.share > 0]
+    # every candidate may join: one that explains nothing alone (its twin disturbs what a larger effect already
+    # disturbs) can still explain its own statistics once that effect is in
+    pool = [r.candidate for r in ranked]
     by_name = {c.name: c for c in pool}
     left: dict[frozenset[str], float] = {frozenset(): before}
     for r in ranked:
@@ -89,7 +91,7 @@ def select(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, ran
 
     steps: list[tuple[str, str, float]] = []
     chosen: frozenset[str] = frozenset()
-    if pool:
+    if pool and ranked[0].share > 0:
         chosen = frozenset({pool[0].name})
         steps.append(("add", pool[0].name, d(chosen)))
     while len(chosen) < min(MAX_SET, len(pool)):
