@@ -86,7 +86,8 @@ def select(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, ran
             effects = tuple(parse_effect(by_name[n].spec) for n in sorted(names))
             twin, _ = build_twin(log, world, path, effects, seed=seed + 1)
             left[names] = remaining(w.statistics, where(to_log(twin), world, path, seed=seed,
-                                                        calibrate=False).statistics)
+                                                        calibrate=False).statistics,
+                                    any(e.changes_scan_clock() for e in effects))
         return left[names]
 
     steps: list[tuple[str, str, float]] = []

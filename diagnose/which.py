@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -228,10 +228,22 @@ def _increments(w: Where) -> tuple[float, float]:
             float(turn[turning].mean()) if turning.any() else 0.01)
 
 
-def remaining(real: tuple[Statistic, ...], simulated: tuple[Statistic, ...]) -> float:
+def _on_clock(cands: tuple[Candidate, ...]) -> bool:
+    """Whether a twin carrying these candidates runs on its own (nominal) scan clock."""
+    return any(parse_effect(c.spec).changes_scan_clock() for c in cands)
+
+
+def remaining(real: tuple[Statistic, ...], simulated: tuple[Statistic, ...], clock: bool = False) -> float:
     """The discrepancy left when the twin carries an effect: per statistic, the log's difference from the ideal
-    twin against the effected twin's difference from it, beyond the tolerance, in their joint standard error."""
-    sim = {(s.stage, s.name): s for s in simulated}
+    twin against the effected twin's difference from it, beyond the tolerance, in their joint standard error.
+
+    A twin replays the log's stamps, so its stamp statistics are the log's whatever it carries; unless its
+    effects act on the scan clock (``clock``: the twin then runs on the nominal clock) they count as zero, what
+    the twin's own clock would give."""
+    from .where import STAMP_STATISTICS
+
+    sim = {(s.stage, s.name): (s if clock or s.name not in STAMP_STATISTICS else replace(s, real=s.twin, ci_low=0.0, ci_high=0.0, se=0.0))
+           for s in simulated}
     total = 0.0
     for r in real:
         e = sim.get((r.stage, r.name))
@@ -261,11 +273,12 @@ def rank(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, seed:
         say(f"twin with {c.name}")
         effected, _ = build_twin(log, world, path, (parse_effect(c.spec),), seed=seed + 1)
         w2 = where(to_log(effected), world, path, seed=seed)
-        out.append(Ranked(c, before, remaining(w.statistics, w2.statistics), w2.stage_scores()))
+        out.append(Ranked(c, before, remaining(w.statistics, w2.statistics, _on_clock((c,))), w2.stage_scores()))
     out.sort(key=lambda r: r.discrepancy_after)
     for i in range(min(refine_top, len(out))):  # the leaders refined by simulation, then ranked again
         r = refine(log, world, path, w, out[i].candidate, seed=seed, progress=say)
         if r.twin is not None:
-            out[i] = Ranked(r.candidate, before, remaining(w.statistics, r.twin.statistics), r.twin.stage_scores(),
+            out[i] = Ranked(r.candidate, before, remaining(w.statistics, r.twin.statistics, _on_clock((r.candidate,))),
+                            r.twin.stage_scores(),
                             r)
     return sorted(out, key=lambda r: r.discrepancy_after)
