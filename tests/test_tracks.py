@@ -46,3 +46,43 @@ def test_latest_index_is_latest_fresh_sample(stamps: list[int], q: int, age: int
         assert i == older[-1]
     else:
         assert i == -1
+
+
+def _array_log(n: int = 50):
+    from smokenav.core.log import ArrayScanSource, Log
+    from smokenav.core.scan import LaserScan, ScanGeometry
+    from smokenav.core.tracks import ScalarTrack
+
+    g = ScanGeometry(5, -1.0, 0.5, 0.1, 20.0)
+    ns = 1_000_000_000
+    scans = tuple(LaserScan(k * ns // 10, np.full(g.beams, 1.0 + k, dtype=np.float32), g) for k in range(n))
+    odo = PoseTrack(np.arange(0, n * ns // 10, ns // 20, dtype=np.int64),
+                    np.column_stack((np.arange(2 * n) * 0.05, np.zeros(2 * n), np.zeros(2 * n))))
+    smoke = ScalarTrack(np.arange(0, n * ns // 10, ns // 10, dtype=np.int64), np.arange(n, dtype=float))
+    return Log(ArrayScanSource(scans), odometry=odo, smoke=smoke)
+
+
+def test_a_time_window_keeps_its_scans_and_the_tracks_around_them() -> None:
+    log = _array_log()
+    s = log.scan_stamps_ns
+    half = log.time_window(int(s[10]), int(s[29]), margin_s=0.25)
+    assert len(half) == 20 and (half.scan_stamps_ns == s[10:30]).all()
+    frames = list(half)
+    assert [f.index for f in frames] == list(range(20)) and frames[0].scan.ranges[0] == 11.0
+    assert all(f.odometry is not None for f in frames), "the margin keeps odometry around the window's ends"
+    assert half.odometry.stamps_ns[0] >= s[10] - 250_000_000 and half.smoke.stamps_ns[-1] <= s[29] + 250_000_000
+    assert len(half.source.sample(5)) == 5 and all(s[10] <= x.stamp_ns <= s[29] for x in half.source.sample(5))
+    assert len(log) == 50, "the log itself is unchanged"
+
+
+def test_a_scan_time_shift_moves_scans_only() -> None:
+    log = _array_log()
+    moved = log.with_scan_time_shift(0.03)
+    assert (moved.scan_stamps_ns == log.scan_stamps_ns - 30_000_000).all()
+    assert (moved.odometry.stamps_ns == log.odometry.stamps_ns).all()
+    odo_at = [f.odometry.x for f in moved][1:5]
+    assert np.allclose(odo_at, [0.05 * (2 * k - 0.6) for k in range(1, 5)]), "odometry at stamp - 0.03 s"
+    import pytest
+
+    with pytest.raises(Exception, match="finite"):
+        log.with_scan_time_shift(float("nan"))
