@@ -121,6 +121,28 @@ def _relations_along(path: Any, rel: Any) -> Any:
     return Relations(rel.t1_ns[ok], rel.t2_ns[ok], se2_between(a[ok], b[ok]))
 
 
+def _relations_on(path: Any, rel: Any) -> Any:
+    """``rel``'s stamp pairs moved to the nearest stamps of ``path`` (a twin's truth at its own scans), with the
+    relations that path has between them: a twin on its own scan clock (an effect on the clock) has none of the
+    log's stamps, and its mapper's trajectory can only be scored at its own."""
+    import numpy as np
+    from smokenav.datasets.relations import Relations
+
+    from smokenav.core.geometry import se2_between
+
+    s = path.stamps_ns
+
+    def nearest(t: Any) -> Any:
+        i = np.clip(np.searchsorted(s, t), 1, s.size - 1)
+        return np.where(np.abs(s[i - 1] - t) <= np.abs(s[i] - t), i - 1, i)
+
+    inside = (rel.t1_ns >= s[0]) & (rel.t2_ns <= s[-1])
+    i1, i2 = nearest(rel.t1_ns[inside]), nearest(rel.t2_ns[inside])
+    keep = i1 != i2
+    i1, i2 = i1[keep], i2[keep]
+    return Relations(s[i1], s[i2], se2_between(path.poses[i1], path.poses[i2]))
+
+
 def _with_estimate_spread(log: Log, w: Where, ref: Reference, seed: int, say: Callable[[str], None]) -> Where:
     """Measure the log once more against the second most consistent estimate; how far each difference moves is
     its ``spread`` (the uncertainty that estimating the ground truth adds). Odometry is left out: it is scored
@@ -194,7 +216,9 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
         say(f"mappers on the twin with {' + '.join(sp.partition(':')[0] for sp in specs)}")
         effected, _ = build_twin(log, ref.world, ref.path, tuple(parse_effect(sp) for sp in specs), seed=seed + 1)
         return mapper_gaps(mappers, log, to_log(effected), truth_traj if truth_traj is not None else ref.path,
-                           effected.truth, ref.world_map, None, rel, twin_rel, seed, runs, None, prefer=prefer)
+                           effected.truth, ref.world_map, None, rel,
+                           _relations_on(effected.truth, rel) if rel is not None else None, seed, runs, None,
+                           prefer=prefer)
 
     if effects and effects[0].share > 0:
         top = effects[0]

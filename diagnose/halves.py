@@ -31,6 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mappers", default="karto,gmapping")
     ap.add_argument("--data", metavar="DIR", default=None)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--fitted", default="", metavar="SPEC;SPEC",
+                    help="the first half's effects, from an earlier run (skips the first half's diagnosis)")
     ap.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
     args = ap.parse_args(argv)
     if args.relations is not None and not args.relations.is_file():
@@ -42,15 +44,19 @@ def main(argv: list[str] | None = None) -> int:
     first, second = log.time_window(int(s[0]), mid), log.time_window(mid + 1, int(s[-1]))
     say = lambda m: print(f"  {m}", file=sys.stderr, flush=True)
     print(f"first half: {len(first)} scans, {first.duration_s:.0f} s", file=sys.stderr)
-    d1 = diagnose(first, world=args.world, relations=args.relations, mappers=(), seed=args.seed, progress=say)
-    specs = d1.effect_set.specs if d1.effect_set is not None and d1.effect_set.members else \
-        ((d1.effects[0].candidate.spec,) if d1.effects and d1.effects[0].share > 0 else ())
+    d1 = None
+    if args.fitted:
+        specs = tuple(x for x in args.fitted.split(";") if x)
+    else:
+        d1 = diagnose(first, world=args.world, relations=args.relations, mappers=(), seed=args.seed, progress=say)
+        specs = d1.effect_set.specs if d1.effect_set is not None and d1.effect_set.members else \
+            ((d1.effects[0].candidate.spec,) if d1.effects and d1.effects[0].share > 0 else ())
     print(f"fitted on the first half: {' + '.join(specs) or 'nothing'}", file=sys.stderr)
     mappers = tuple(m for m in args.mappers.split(",") if m)
     out = {"log": args.log, "first_scans": len(first), "second_scans": len(second), "fitted_first_half": list(specs),
-           "first_half": {"effects": [r.as_dict() for r in d1.effects],
-                          "effect_set": None if d1.effect_set is None else d1.effect_set.as_dict(),
-                          "verdict": list(d1.verdict)}}
+           "first_half": None if d1 is None else {
+               "effects": [r.as_dict() for r in d1.effects],
+               "effect_set": None if d1.effect_set is None else d1.effect_set.as_dict(), "verdict": list(d1.verdict)}}
     if specs:
         d2 = diagnose(second, world=args.world, relations=args.relations, mappers=mappers, seed=args.seed,
                       progress=say, given_effects=specs)
