@@ -7,6 +7,9 @@ REPORT ?= reports/out
 PYTEST_ARGS ?=
 SUITE ?= default
 JOBS ?= $(shell $(PYTHON) -c "import os; print(os.cpu_count() or 1)")
+# the tests run in parallel on every core (pytest-xdist; work stealing, so the few slow diagnosis cases
+# do not leave a core idle at the end); TEST_JOBS=0 runs them in one process
+TEST_JOBS ?= $(JOBS)
 PERF_THRESHOLD ?= 25%
 PERF_STORAGE ?= file://.benchmarks
 PERF_ARGS = bench --benchmark-only --benchmark-columns=min,median,max,rounds -p no:cacheprovider \
@@ -16,7 +19,7 @@ PERF_ARGS = bench --benchmark-only --benchmark-columns=min,median,max,rounds -p 
 
 help:
 	@echo "make bench   create $(VENV), install, run the default suite, write the report to $(REPORT)/"
-	@echo "make test    create $(VENV) if missing, install, run the tests"
+	@echo "make test    create $(VENV) if missing, install, run the tests (TEST_JOBS=$(TEST_JOBS) processes)"
 	@echo "make perf    run the pytest-benchmark suites in bench/"
 	@echo "make perf-baseline   store a performance baseline (.benchmarks/)"
 	@echo "make perf-check      fail if a benchmark's median is PERF_THRESHOLD ($(PERF_THRESHOLD)) slower than the baseline"
@@ -32,7 +35,7 @@ $(STAMP): pyproject.toml | $(PY)
 install: $(STAMP)
 
 test: $(STAMP)
-	$(PY) -m pytest $(PYTEST_ARGS)
+	$(PY) -m pytest $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist worksteal) $(PYTEST_ARGS)
 
 # The default suite (SUITE=quick for a two-minute one), then the report; an interrupted run resumes.
 bench: $(STAMP)

@@ -164,13 +164,14 @@ def _with_estimate_spread(log: Log, w: Where, ref: Reference, seed: int, say: Ca
 def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None, truth: Path | None = None,
              mappers: Sequence[str] = DEFAULT_MAPPERS, relations: Path | None = None, seed: int = 0,
              progress: Callable[[str], None] | None = None, candidates: Sequence[str] = CANDIDATES,
-             given_effects: Sequence[str] = ()) -> Diagnosis:
+             given_effects: Sequence[str] = (), refine_top: int = 1) -> Diagnosis:
     """Diagnose ``log`` against a world (``world`` or ``map_yaml``) and path (``truth``, else the log's ground
     truth), estimating what is missing with the most self-consistent of ``candidates``.
 
     With ``given_effects`` (catalogue specs, e.g. fitted on another part of the same log) nothing is fitted:
     the gaps after the top effect and after all of them are those of a twin carrying the given effects, the
-    out-of-sample test of a diagnosis."""
+    out-of-sample test of a diagnosis. ``refine_top`` leading effects are refined by simulation
+    (:mod:`.refine`); 0 keeps the direct estimates (minutes faster, less exact on biased statistics)."""
     say = progress or (lambda _s: None)
     rel = None
     if relations is not None:
@@ -205,7 +206,7 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
     effects: tuple[Ranked, ...] = ()
     if not given_effects:
         say("which effect")
-        effects = tuple(rank(log, ref.world, ref.path, w, seed, say))
+        effects = tuple(rank(log, ref.world, ref.path, w, seed, say, refine_top=refine_top))
     after: list[MapperGap] = []
     after_all: list[MapperGap] = []
     chosen: EffectSet | None = None

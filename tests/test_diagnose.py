@@ -163,7 +163,9 @@ def test_cli_json_is_one_line_with_the_contract(tmp_path) -> None:
                          sensors=RobotSensors(sonar=None))
     bag = write_simulation(sim, tmp_path / "lat.bag")["bag"]
     out = tmp_path / "diag"
-    p = _cli("diagnose", str(bag), "--world", "mrl-arena", "--mappers", "odometry", "-o", str(out), "--json")
+    # --refine 0: the direct estimates (the refinement is tested below, on the statistic that needs it)
+    p = _cli("diagnose", str(bag), "--world", "mrl-arena", "--mappers", "odometry", "--refine", "0", "-o", str(out),
+             "--json")
     assert p.returncode == 0, p.stderr
     lines = [x for x in p.stdout.splitlines() if x.strip()]
     assert len(lines) == 1
@@ -183,8 +185,9 @@ def test_cli_json_is_one_line_with_the_contract(tmp_path) -> None:
     tw = open_log(str(out / "twin.bag"))
     np.testing.assert_array_equal(tw.scan_stamps_ns[:5], open_log(str(bag)).scan_stamps_ns[:5])
     # the same inputs and seed give the same diagnosis
-    p2 = _cli("diagnose", str(bag), "--world", "mrl-arena", "--mappers", "odometry", "-o", str(tmp_path / "d2"),
-              "--json")
+    assert d["effects"] and all(e["refinement"] is None for e in d["effects"])
+    p2 = _cli("diagnose", str(bag), "--world", "mrl-arena", "--mappers", "odometry", "--refine", "0", "-o",
+              str(tmp_path / "d2"), "--json")
     assert json.loads(p2.stdout) == d
 
 
@@ -197,6 +200,7 @@ def test_cli_refuses_bad_inputs_before_work(tmp_path) -> None:
         (["sim:mrl-arena", "--map", str(tmp_path / "nope.yaml"), "-o", str(tmp_path / "o1")], "nope.yaml", 2),
         (["sim:mrl-arena", "--mappers", "no-such-mapper", "-o", str(tmp_path / "o2")], "no-such-mapper", 1),
         (["sim:mrl-arena", "--world", "atlantis", "-o", str(tmp_path / "o3")], "atlantis", 2),
+        (["sim:mrl-arena", "--world", "mrl-arena", "--refine", "-1", "-o", str(tmp_path / "o4")], "--refine", 2),
     ]
     for args, needle, code in cases:
         p = _cli("diagnose", *args)
@@ -243,7 +247,7 @@ def test_without_ground_truth_the_estimate_is_named_and_its_uncertainty_given() 
     full = to_log(sim)
     log = Log(full.source, format="memory", odometry=full.odometry, odometry_source="/odom",
               laser_mount=full.laser_mount, laser_mount_source="/tf_static")  # no ground truth at all
-    d = diagnose(log, mappers=("hector",), candidates=("hector", "karto"))
+    d = diagnose(log, mappers=("hector",), candidates=("hector", "karto"), refine_top=0)  # asserts no refined figure
     obj = d.as_dict()
     est = obj["reference"]["estimate"]
     assert obj["reference"]["path"] == f"estimate:{est['mapper']}"
@@ -271,23 +275,27 @@ def test_a_ros2_log_gets_a_ros2_twin(tmp_path) -> None:
     assert tw.format == "ros2" and len(tw) == len(d.where.twin.scans)
 
 
-@pytest.mark.parametrize(("effect", "name", "expect"), [
-    ("latency:s=0.08", "time-offset", {"s": 0.08}),  # latency is the positive time offset
-    ("time-offset:s=-0.08", "time-offset", {"s": -0.08}),  # scans stamped before they were measured
-    ("odom-systematic:Ed=1.006,Eb=1.02", "odom-systematic", {"Ed": 1.006, "Eb": 1.02}),
-    ("range-noise:sigma0=0.015,sigma1=0.003", "range-noise", {"sigma0": 0.015, "sigma1": 0.003}),
-    ("stamp-jitter:sigma=0.015", "stamp-jitter", {"sigma": 0.015}),  # on the nominal clock in the twin
+@pytest.mark.parametrize(("effect", "name", "expect", "refine"), [
+    ("latency:s=0.08", "time-offset", {"s": 0.08}, False),  # latency is the positive time offset
+    # scans stamped before they were measured: the direct estimate is 11 % short (ICP's own lag bias), the
+    # refinement by simulation has to bring it in
+    ("time-offset:s=-0.08", "time-offset", {"s": -0.08}, True),
+    ("odom-systematic:Ed=1.006,Eb=1.02", "odom-systematic", {"Ed": 1.006, "Eb": 1.02}, False),
+    ("range-noise:sigma0=0.015,sigma1=0.003", "range-noise", {"sigma0": 0.015, "sigma1": 0.003}, False),
+    ("stamp-jitter:sigma=0.015", "stamp-jitter", {"sigma": 0.015}, False),  # on the nominal clock in the twin
 ])
-def test_which_recovers_a_known_effect_and_its_parameters(effect: str, name: str, expect: dict[str, float]) -> None:
+def test_which_recovers_a_known_effect_and_its_parameters(effect: str, name: str, expect: dict[str, float],
+                                                          refine: bool) -> None:
     """The withheld effect is the top candidate, its parameters are recovered (within 10 % of the effect's size,
     half the 20 % the issue asks as a median; sigma1 within 40 %: a slope over a few metres of range), and
-    simulating it removes most of the discrepancy."""
+    simulating it removes most of the discrepancy. The direct estimates are checked as they are (the refinement
+    costs minutes per case); the refinement where the direct estimate misses, and it must do better."""
     from smokenav.diagnose.which import rank
 
     sc, sim = _sim("mrl-arena", [effect], seconds=60.0)
     log = to_log(sim)
     w = where(log, sc.world, sim.truth)
-    ranked = rank(log, sc.world, sim.truth, w)
+    ranked = rank(log, sc.world, sim.truth, w, refine_top=1 if refine else 0)
     top = ranked[0]
     assert top.candidate.name == name
     for k, v in expect.items():
@@ -296,6 +304,10 @@ def test_which_recovers_a_known_effect_and_its_parameters(effect: str, name: str
         assert abs(top.candidate.params[k] - v) <= tol * size, (k, top.candidate.params)
         lo, hi = top.candidate.ci[k]
         assert lo <= top.candidate.params[k] <= hi
+        if refine:
+            assert top.refinement is not None and top.refinement.evaluations > 0
+            assert abs(top.candidate.params[k] - v) < abs(top.refinement.direct.params[k] - v), top.refinement
+    assert (top.refinement is not None) == refine
     assert top.share > 0.8
 
 
@@ -353,7 +365,7 @@ def test_two_withheld_effects_are_both_selected_and_share_the_gap() -> None:
     sc, sim = _sim("mrl-arena", ["odom-systematic:Ed=1.006,Eb=1.02", "time-offset:s=-0.1"], seconds=60.0)
     log = to_log(sim)
     w = where(log, sc.world, sim.truth)
-    ranked = rank(log, sc.world, sim.truth, w)
+    ranked = rank(log, sc.world, sim.truth, w, refine_top=0)  # the direct estimates; refinement is tested above
     es = select(log, sc.world, sim.truth, w, ranked)
     assert {c.name for c in es.members} == {"odom-systematic", "time-offset"}, es.steps
     assert es.discrepancy_after < min(r.discrepancy_after for r in ranked)

@@ -34,6 +34,9 @@ def register(sub: Any) -> None:
     p.add_argument("-o", "--output", type=Path, metavar="DIR", help="folder for the diagnosis")
     p.add_argument("--overwrite", action="store_true", help="replace the files of an existing DIR")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and the mappers (default 0)")
+    p.add_argument("--refine", type=int, default=1, metavar="N",
+                   help="refine the N leading effects by simulation (default 1; 0: the direct estimates only, "
+                   "minutes faster)")
     p.add_argument("--no-twin-bag", action="store_true",
                    help="do not write the ideal twin (DIR/twin.bag, or the ROS2 folder DIR/twin)")
     p.add_argument("--json", action="store_true", help="print diagnosis.json as one line")
@@ -77,6 +80,8 @@ def _diagnose(args: argparse.Namespace) -> int:
     for opt, path in (("--map", args.map), ("--truth", args.truth), ("--relations", args.relations)):
         if path is not None and not path.is_file():
             raise UsageError(f"{path}: {opt} file not found")
+    if args.refine < 0:
+        raise UsageError(f"--refine {args.refine}: must be 0 or more")
     mappers = [m for m in args.mappers.split(",") if m]
     reg = default_registry()
     for m in mappers:
@@ -104,7 +109,7 @@ def _diagnose(args: argparse.Namespace) -> int:
 
     try:
         d = diagnose(log, world=args.world, map_yaml=args.map, truth=args.truth, mappers=mappers,
-                     relations=args.relations, seed=args.seed, progress=say)
+                     relations=args.relations, seed=args.seed, progress=say, refine_top=args.refine)
     finally:
         if bar is not None:
             bar.close()
@@ -112,7 +117,8 @@ def _diagnose(args: argparse.Namespace) -> int:
     write_manifest(args.output / "manifest.json", {
         "kind": "diagnosis", "log_argument": args.log, "log_sha256": log.sha256, "seed": args.seed,
         "map": str(args.map) if args.map else None, "truth": str(args.truth) if args.truth else None,
-        "world": args.world, "mappers": mappers, "files": {k: v.name for k, v in paths.items()}})
+        "world": args.world, "mappers": mappers, "refine": args.refine,
+        "files": {k: v.name for k, v in paths.items()}})
     obj = d.as_dict()
     if args.json:
         sys.stdout.write(json.dumps(obj, sort_keys=True, separators=(",", ":")) + "\n")
