@@ -78,11 +78,16 @@ class GmappingParams:
         "match and weight by its normaliser (the paper)")
 
 
-# The SmokeNav study's sonar-only parameter set.
+# The SmokeNav study's sonar-only parameter set, at 2.5 cm cells instead of the study's 1 cm. A sonar map
+# cannot claim 1 cm: with kernelSize 1 the matcher then looks for a wall within 1 cm of each filled beam, and
+# the registration's inlier band (two cells) is 2 cm, where the sonar's arcs miss by centimetres. Over the
+# mrl-arena trials, ideal and with odometry error, seeds 0-2 (18 runs each), the registration converged on
+# 0/18 at 1 cm (the odometry baseline's 1 cm maps with odometry error do not converge either), 17/18 at
+# 2.5 cm, 15/18 at 5 cm, at a mean ATE of 0.09-0.12 m for all three.
 PRESETS: dict[str, GmappingParams] = {
     "sonar": GmappingParams(maxUrange=16.0, sigma=0.05, kernelSize=1, iterations=5, linearUpdate=0.5,
                             angularUpdate=0.8, temporalUpdate=3.0, resampleThreshold=0.5, particles=30,
-                            delta=0.01),
+                            delta=0.025),
 }
 
 

@@ -123,8 +123,29 @@ def test_motion_noise_grows_with_motion_as_gmapping_draws_it() -> None:
 
 def test_the_studys_sonar_preset() -> None:
     s = PRESETS["sonar"]
-    assert (s.maxUrange, s.linearUpdate, s.angularUpdate, s.temporalUpdate, s.delta, s.particles) == \
-        (16.0, 0.5, 0.8, 3.0, 0.01, 30)
+    assert (s.maxUrange, s.linearUpdate, s.angularUpdate, s.temporalUpdate, s.particles) == (16.0, 0.5, 0.8, 3.0, 30)
+    assert s.delta == 0.025  # the study's 1 cm cells claim an accuracy sonar maps do not have (see PRESETS)
+
+
+def test_sonar_only_gmapping_corrects_odometry_error_in_the_arena() -> None:
+    """The study's Table 5.1 case: the P3-DX ring through sonar-scan into the sonar preset, on an mrl-arena
+    trial with the catalogue's odometry error. The map registers (converged) and the path is better than dead
+    reckoning's (0.115 m here; gmapping 0.045-0.070 m over seeds 0-2). Fails at the study's 1 cm cells (the
+    registration does not converge) and for the odometry baseline fed the same scans."""
+    from smokenav.algorithms.odometry import OdometryMapper, OdometryParams
+    from smokenav.algorithms.smokelayer.sonarscan import SonarScanFilter, SonarScanParams
+    sim = simulate_trial("mrl-arena", "1", effects=["odom-systematic", "odom-random"], seed=0)
+    log = to_log(sim)
+    gt = sim.world.ground_truth_map()
+    sonar = (Stage("sonar-scan", SonarScanFilter, SonarScanParams()),)
+    res = run_mapper(log, Stage("gmapping", GmappingMapper, PRESETS["sonar"]), seed=0, filters=sonar)
+    odo = run_mapper(log, Stage("odometry", OdometryMapper, OdometryParams(map_resolution=0.025)), seed=0,
+                     filters=sonar)
+    e_g = ate(res.output.trajectory, sim.truth).translation_m.rmse
+    e_o = ate(odo.output.trajectory, sim.truth).translation_m.rmse
+    s = score_map(res.output.grid, gt, initial=sim.truth[0][1])
+    assert s.converged, s.as_dict()
+    assert e_g < 0.8 * e_o, (e_g, e_o)
 
 
 @pytest.mark.parametrize("proposal", ["optimum", "gaussian"])

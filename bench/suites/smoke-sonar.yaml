@@ -1,7 +1,9 @@
 name: smoke-sonar
 description: >-
   Sonar-only mapping as the study's Table 5.1: the mrl-arena trials, ideal and with odometry error,
-  through sonar-scan into gmapping's sonar preset, beside the odometry baseline fed the same sonar scans.
+  through sonar-scan into gmapping's sonar preset, beside the odometry baseline fed the same sonar scans
+  at the preset's 2.5 cm cells (the registration's inlier band is two of the map's cells: equal cells,
+  equal test).
 timeout_s: 600
 memory_limit_mb: 3000
 datasets:
@@ -13,8 +15,8 @@ datasets:
   - {label: mrl-arena-3-odom, log: "sim:mrl-arena:3+odom-systematic+odom-random"}
 mappers:
   - {name: gmapping, preset: sonar}
-  - odometry
+  - {name: odometry, params: {map_resolution: 0.025}}
 filters:
   - [sonar-scan]
-seeds: [0, 1, 2]
+seeds: [0, 1, 2, 3, 4]
 metrics: [map, trajectory, cpu]
