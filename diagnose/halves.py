@@ -15,7 +15,7 @@ from pathlib import Path
 
 from smokenav.core.io import atomic_write_text
 
-from .validate import GAP_FLOOR
+from .valsummary import GAP_FLOOR
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,6 +1,6 @@
 """Validation of "where" on logs whose effect is withheld from the diagnoser.
 
-``python -m smokenav.diagnose.validate [--trials N] [--seed S] [--world-model segments|grid]`` draws N trials:
+``smokenav diagnose-validate --kind stages`` (or ``python -m smokenav.diagnose.validate``) draws N trials:
 a world (the study's and generated ``gen-KIND-SEED`` worlds), a laser geometry, one catalogue effect with a
 magnitude drawn from its typical real range (or none), and a seed. Each is simulated with the effect, and
 diagnosed against a twin built from the same world and true path, without being told the effect. It prints
@@ -29,6 +29,7 @@ from smokenav.datasets.sim.simulate import SimConfig, simulate, to_log
 from smokenav.datasets.sim.world import SmokeZone
 from smokenav.datasets.sim.worlds import scenario
 
+from .valsummary import headline, summarise
 from .where import where
 
 # effect name -> the stage a diagnosis should name
@@ -209,7 +210,8 @@ def pair_cases(count: int, seed: int) -> Iterator[Case]:
         yield Case(f"{n}:{world}/{laser}/{spec}", world, "tour", laser, spec, "", int(rng.integers(2**31)))
 
 
-def run_pair_case(c: Case, duration_s: float, world_model: str = "segments") -> dict[str, object]:
+def run_pair_case(c: Case, duration_s: float, world_model: str = "segments", refine_top: int = 1
+                  ) -> dict[str, object]:
     """The selected set of a two-effect case against the two withheld effects, with each one's parameter error."""
     from .select import select
     from .which import rank
@@ -223,7 +225,7 @@ def run_pair_case(c: Case, duration_s: float, world_model: str = "segments") -> 
     log = to_log(sim)
     world = GridWorld(c.world, sc.world.ground_truth_map(0.05)) if world_model == "grid" else sc.world
     w = where(log, world, sim.truth, seed=0)
-    ranked = rank(log, world, sim.truth, w, seed=0)
+    ranked = rank(log, world, sim.truth, w, seed=0, refine_top=refine_top)
     es = select(log, world, sim.truth, w, ranked, seed=0)
     got = {m.name: m for m in es.members}
     want = [WHICH_NAMES[x.partition(":")[0]] for x in specs]
@@ -238,8 +240,8 @@ def run_pair_case(c: Case, duration_s: float, world_model: str = "segments") -> 
                               for m, v in zip(es.members, es.shapley, strict=True)}}
 
 
-def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_model: str = "segments"
-                   ) -> dict[str, object]:
+def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_model: str = "segments",
+                   refine_top: int = 1) -> dict[str, object]:
     """The case diagnosed blind: the effect ranked first, its parameter errors, and the gap each mapper's ATE
     has between the log and the ideal twin, before and with the top effect in the twin."""
     from .gap import mapper_gaps
@@ -254,7 +256,7 @@ def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_m
     log = to_log(sim)
     world = GridWorld(c.world, sc.world.ground_truth_map(0.05)) if world_model == "grid" else sc.world
     w = where(log, world, sim.truth, seed=0)
-    ranked = rank(log, world, sim.truth, w, seed=0)
+    ranked = rank(log, world, sim.truth, w, seed=0, refine_top=refine_top)
     want = WHICH_NAMES[c.effect.partition(":")[0]]
     key = EFFECT_KEY.get(c.effect.partition(":")[0])
     observable = key is None or any(s.name == key and math.isfinite(s.difference) for s in w.statistics)
@@ -290,13 +292,7 @@ def pairs_main(args: argparse.Namespace) -> int:
         print(json.dumps(row, default=float) if args.json else
               f"{row['case']}: selected {row['selected']} (found {row['found']}, observable {row['observable']}) "
               f"errors {row['param_error']}", flush=True)
-    seen = [(r, i) for r in rows for i in range(2) if r["observable"][i]]
-    found = sum(1 for r, i in seen if r["found"][i])
-    both = [r for r in rows if all(r["observable"])]
-    extra = sum(len(r["extra"]) for r in rows)
-    print(f"\nwithheld effects found in the set: {found}/{len(seen)} observable; both found in "
-          f"{sum(1 for r in both if all(r['found']))}/{len(both)} cases; {extra} effects selected that were not "
-          "withheld")
+    print("\n" + headline(summarise("pairs", rows)))
     return 0
 
 
@@ -316,24 +312,8 @@ def which_main(args: argparse.Namespace) -> int:
         print(json.dumps(row, default=float) if args.json else
               f"{'ok ' if row['ok'] else 'BAD'} {row['case']}: named {row['named']} {row['params']} "
               f"errors {row['param_error']} gaps {row.get('gaps')}", flush=True)
-    seen = [r for r in rows if r["observable"]]
-    ok = [r for r in seen if r["ok"]]
-    errs = [float(np.median(list(r["param_error"].values()))) for r in ok if r["param_error"]]
-    closed = []
-    for r in seen:
-        for name, g in (r.get("gaps") or {}).items():
-            b, a = g["before"], g["after"]
-            if math.isfinite(b) and math.isfinite(a) and abs(b) >= GAP_FLOOR[name.rpartition("/")[2]]:
-                closed.append(1.0 - abs(a) / abs(b))
-    print(f"\ntop-1: {len(ok)}/{len(seen)} observable cases ({len(rows) - len(seen)} not observable); median "
-          f"relative parameter error {np.median(errs) if errs else math.nan:.3f} over {len(errs)} cases; median gap "
-          f"closed {np.median(closed) if closed else math.nan:.3f} over {len(closed)} mapper gaps above "
-          f"{GAP_FLOOR}")
+    print("\n" + headline(summarise("which", rows)))
     return 0
-
-
-# a gap below these is the run-to-run noise of a mapper between two simulations, not a gap to close
-GAP_FLOOR = {"ate_m": 0.01, "knn_cells": 0.5, "relations_m": 0.01}
 
 
 def main(argv: list[str] | None = None) -> int:

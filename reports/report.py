@@ -85,6 +85,8 @@ CSS = ("body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1
 
 
 def _pivot(ok: pd.DataFrame, value: str) -> pd.DataFrame:
+    if value not in ok:  # the suite did not ask for this metric
+        return pd.DataFrame()
     d = ok.dropna(subset=[value])
     if d.empty:
         return pd.DataFrame()
@@ -116,6 +118,10 @@ def write_report(results: Path, out: Path) -> Path:
     for col in ("status", "mapper", "dataset"):
         if col not in table:
             table[col] = ""
+    # a suite without some metric (e.g. no map) has no column for it: the sections that need it stay empty
+    for col in ("knn_error_cells", "reverse_error_cells", "ate_rmse_m", "rel_trans_mean", "gt_cell_m", "map_cell_m"):
+        if col not in table:
+            table[col] = float("nan")
     if "filters" not in table:
         table["filters"] = "-"
     # a mapper behind a filter chain is another setup: never averaged with the bare mapper
@@ -260,6 +266,7 @@ def write_report(results: Path, out: Path) -> Path:
         r.figure(figures.trajectories(runs, truth, str(ds), fig_dir / f"traj_{i:03d}.png"), f"trajectories: {ds}")
 
     _smoke_section(r, ok, results, fig_dir)
+    _validation_section(r, results)
 
     # --- failures and the manifest ------------------------------------------------
     bad = table[table["status"] != "ok"]
@@ -291,6 +298,40 @@ def write_report(results: Path, out: Path) -> Path:
                       f"{html.escape(suite['name'])}</title><style>{CSS}</style></head><body>{body}</body></html>\n")
     atomic_write_text(out / "report.md", "\n".join(r.md))
     return out / "index.html"
+
+
+def _validation_section(r: _Report, results: Path) -> None:
+    """The blind validations of the diagnosis written under RESULTS/validation/ by `smokenav diagnose-validate`
+    (read as JSON: the report does not import the diagnosis)."""
+    rows = []
+    for f in sorted((results / "validation").glob("*/summary.json")):
+        try:
+            body = json.loads(f.read_text())
+            s, st = body["summary"], body["settings"]
+        except (OSError, ValueError, KeyError) as exc:
+            r.para(f"{f}: not a validation summary ({exc})")
+            continue
+
+        def pct(x: Any) -> float:
+            return 100.0 * float(x) if x is not None and math.isfinite(float(x)) else math.nan
+
+        rows.append({"validation": f.parent.name, "kind": s["kind"], "world model": st.get("world_model", ""),
+                     "seed": st.get("seed"), "cases": s["cases"], "observable": s["observable"],
+                     "right": f"{s['right']}/{s['out_of']}", "right %": pct(s.get("rate")),
+                     "median parameter error %": pct(s.get("median_param_error")),
+                     "median gap closed %": pct(s.get("median_gap_closed")), "gaps": s.get("gaps"),
+                     "meets targets": {True: "yes", False: "no", None: "–"}[s.get("meets_targets")]})
+    if not rows:
+        return
+    r.heading("Blind validation of the diagnosis")
+    r.para("Each case is a generated log with withheld effects, diagnosed without being told them (`smokenav "
+           "diagnose-validate`). which: the withheld effect ranked first, the median relative parameter error of "
+           "those, and the median gap closed (1 − |gap after| / |gap before|) over the mapper gaps above run-to-run "
+           "noise; targets 90 %, 20 % and 80 % over at least 20 observable cases. pairs: the withheld effects "
+           "found in the selected set. stages: the stage named first.")
+    df = pd.DataFrame(rows)
+    df.index = range(1, len(df) + 1)
+    r.table("diagnosis_validation", df, "blind validation of the diagnosis")
 
 
 def _study_section(r: _Report, ok: pd.DataFrame, cpu: pd.DataFrame | None) -> None:

@@ -16,7 +16,7 @@ from smokenav import __version__
 from smokenav.core.errors import LogWarning, SmokenavError, UsageError
 
 from . import (bench_cmd, datasets_cmd, diagnose_cmd, filter_cmd, graph_cmd, log_cmd, plugins_cmd, run_cmd, score_cmd,
-               simulate_cmd)
+               simulate_cmd, validate_cmd)
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
@@ -38,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_cmd.register(sub)
     graph_cmd.register(sub)
     diagnose_cmd.register(sub)
+    validate_cmd.register(sub)
     return parser
 
 
