@@ -184,6 +184,41 @@ class Smoke(Effect):
 
 
 @dataclass(frozen=True)
+class MovingPeople(Effect):
+    """People walking near the robot's route (:mod:`.people`): beams that meet one return from the person,
+    in front of the mapped surface, at a place that moves from scan to scan. The laser only (the sonar ring
+    does not see them)."""
+
+    NAME: ClassVar[str] = "moving-people"
+    STAGE: ClassVar[int] = 15
+    SUMMARY: ClassVar[str] = "people walk past: short returns from moving legs and bodies in front of the walls"
+    n: int = param(3, "people walking", "1", "1-10 in an occupied office or lab")
+    speed: float = param(1.0, "walking speed", "m/s", "0.5-1.5")
+    radius: float = param(0.2, "radius of a person at the laser's height (legs and body as one circle)", "m",
+                          "0.15-0.3")
+
+    def __post_init__(self) -> None:
+        if self.speed < 0 or self.radius <= 0:
+            raise UsageError(f"effect moving-people: speed {self.speed} must be >= 0 and radius {self.radius} > 0")
+
+    def laser(self, s: BeamState, rng: np.random.Generator, ctx: Any) -> None:
+        from .people import draw_walkers, hit_distances
+
+        key = ("moving-people", self)
+        walkers = ctx.state.get(key)
+        if walkers is None:  # drawn once, at the first scan, from this effect's own stream
+            walkers = draw_walkers(ctx.world, ctx.route, self.n, self.speed, self.radius, rng)
+            ctx.state[key] = walkers
+        if walkers.a.shape[0] == 0:
+            return
+        d = hit_distances(s.origin, s.angles, walkers.at(s.t), self.radius)
+        hit = d < s.ranges
+        s.ranges = np.where(hit, d, s.ranges)
+        s.segment = np.where(hit, -1, s.segment)
+        s.cos_incidence = np.where(hit, 1.0, s.cos_incidence)
+
+
+@dataclass(frozen=True)
 class MixedPixels(Effect):
     """Mixed pixels at depth edges: a beam straddling an edge reads a range between both surfaces."""
 
@@ -428,8 +463,8 @@ class SmokeSensorLag(Effect):
 CATALOGUE: dict[str, type[Effect]] = {
     c.NAME: c
     for c in (OdomSystematic, OdomRandom, RangeNoise, RangeBias, Dropout, MixedPixels, NoReturnEncoding,
-              MotionDistortion, Latency, TimeOffset, StampJitter, ScanDrop, MountOffset, Smoke, Glass, SonarSpecular, SonarMultipath,
-              SonarCrosstalk, SmokeSensorLag)
+              MotionDistortion, Latency, TimeOffset, StampJitter, ScanDrop, MountOffset, Smoke, Glass, MovingPeople,
+              SonarSpecular, SonarMultipath, SonarCrosstalk, SmokeSensorLag)
 }
 
 
@@ -450,6 +485,10 @@ def parse_effect(spec: str) -> Effect:
             kwargs[key] = value if isinstance(default, str) else float(value)
         except ValueError:
             raise UsageError(f"effect {name}: {key}={value!r} is not a number") from None
+        if isinstance(default, int) and not isinstance(default, bool):
+            if not float(kwargs[key]).is_integer() or kwargs[key] < 0:
+                raise UsageError(f"effect {name}: {key}={value!r} must be a whole number of 0 or more")
+            kwargs[key] = int(kwargs[key])
     return cls(**kwargs)
 
 

@@ -86,11 +86,13 @@ class SimLog:
 class _Ctx:
     """World facts the laser effects look up."""
 
-    def __init__(self, world: World | GridWorld, zones: tuple[SmokeZone, ...]) -> None:
+    def __init__(self, world: World | GridWorld, zones: tuple[SmokeZone, ...], route: NDArray[np.float64]) -> None:
         self.world = world
         self.transparent = world.transparent
         self.laser_dropout = world.laser_dropout
         self.smoke_zones = zones
+        self.route = route  # (N, 2) positions the robot passes (free space, for effects that place things)
+        self.state: dict[object, object] = {}  # what an effect draws once per simulation (e.g. walkers)
 
     def cos_of(self, angles: NDArray[np.float64], idx: NDArray[np.int64]) -> NDArray[np.float64]:
         return self.world.cos_incidence(angles, idx)
@@ -123,7 +125,7 @@ def simulate(world: World | GridWorld, motion: Motion, smoke: tuple[SmokeZone, .
         actual = e.actual_mount(actual)
         latency += e.latency_s()
         distort = distort or e.distorts_motion()
-    ctx = _Ctx(world, smoke)
+    ctx = _Ctx(world, smoke, motion.poses[:, :2])
     rngs = {e.NAME: _rng(config.seed, e.NAME) for e in effects}
     beam_angles = geom.angles()
     sweep = (geom.beams - 1) * geom.time_increment
