@@ -39,7 +39,7 @@ EFFECT_STAGE = {
     "scan-drop": "timing",
     "range-bias": "laser", "range-noise": "laser", "mixed-pixels": "laser", "dropout": "laser",
     "mount-offset": "laser",
-    "smoke": "environment", "glass": "environment",
+    "smoke": "environment", "glass": "environment", "moving-people": "environment",
 }
 
 
@@ -50,7 +50,7 @@ EFFECT_KEY = {"latency": "scan-odometry lag", "time-offset": "scan-odometry lag"
 WHICH_NAMES = {"odom-systematic": "odom-systematic", "odom-random": "odom-random", "latency": "time-offset", "time-offset": "time-offset",
                "range-bias": "range-bias", "range-noise": "range-noise", "mixed-pixels": "mixed-pixels",
                "dropout": "dropout", "mount-offset": "mount-offset", "motion-distortion": "motion-distortion",
-               "stamp-jitter": "stamp-jitter", "scan-drop": "scan-drop"}
+               "stamp-jitter": "stamp-jitter", "scan-drop": "scan-drop", "moving-people": "moving-people"}
 # the value of each parameter at which the effect does nothing, and the magnitude its typical range reaches
 NEUTRAL = {"Ed": 1.0, "Eb": 1.0, "scale": 1.0}
 TYPICAL = {  # (effect, parameter) -> the largest magnitude its typical real range reaches
@@ -61,7 +61,8 @@ TYPICAL = {  # (effect, parameter) -> the largest magnitude its typical real ran
     ("range-noise", "sigma0"): 0.03, ("range-noise", "sigma1"): 0.01, ("mixed-pixels", "p"): 0.8,
     ("dropout", "p"): 0.01, ("dropout", "p_grazing"): 1.0, ("mount-offset", "x"): 0.03,
     ("mount-offset", "y"): 0.03, ("mount-offset", "yaw"): 0.03, ("stamp-jitter", "sigma"): 0.03,
-    ("scan-drop", "p"): 0.1}
+    ("scan-drop", "p"): 0.1, ("moving-people", "n"): 10, ("moving-people", "speed"): 1.5,
+    ("moving-people", "radius"): 0.3}
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,6 +95,8 @@ DRAWS: dict[str, dict[str, tuple[float, float, bool, float, int]]] = {
     "mount-offset": {"x": (0.005, 0.03, True, 0.0, 4), "y": (0.0, 0.03, True, 0.0, 4),
                      "yaw": (0.005, 0.03, True, 0.0, 4)},
     "glass": {"p_pass": (0.3, 0.95, False, 0.0, 3)},
+    "moving-people": {"n": (0.5, 10.49, False, 0.0, 0), "speed": (0.5, 1.5, False, 0.0, 3),
+                      "radius": (0.15, 0.3, False, 0.0, 3)},
 }
 
 
@@ -192,7 +195,7 @@ def which_cases(count: int, seed: int, names: list[str] | None = None) -> Iterat
 
 
 def pair_cases(count: int, seed: int) -> Iterator[Case]:
-    """Two withheld effects per case, from two different stages (odometry, timing, laser), so that each is seen
+    """Two withheld effects per case, from two different stages (odometry, timing, laser, environment), so that each is seen
     through statistics of its own; ``Case.effect`` holds both specs joined by ';'."""
     rng = np.random.default_rng(seed)
     by_stage: dict[str, list[str]] = {}

@@ -14,7 +14,11 @@ produces it, in the effect's own units:
 - ``dropout``: the frontal dropout rate, and the grazing excess over the mean of the catalogue's ramp
   (0 at its 70 degree onset, 1 at 90 degrees) across the twin's grazing hits;
 - ``mixed-pixels``: the mixed-pixel rate at depth edges over the share of the catalogue's uniformly weighted
-  mixed pixels the statistic counts (0.6).
+  mixed pixels the statistic counts (0.6);
+- ``moving-people``: the radius and walking speed from the shadows people cast (:mod:`.people`), and the
+  count from the excess of unexpected obstacles over what :data:`PEOPLE_PROBE` walkers of that size give in
+  :data:`PEOPLE_PROBES` twins (the share of beams a walker shadows depends on the route and the building,
+  which no formula knows; it is additive in the walkers as long as they seldom shadow each other).
 
 The confidence interval of a parameter is the statistic's 95 % interval carried through the same formula.
 Each candidate is then simulated in a twin, whose statistics against the ideal twin are measured exactly as
@@ -47,6 +51,12 @@ if TYPE_CHECKING:
 
 HALF_AXLE_M = 0.1905  # the P3-DX's; the effect's own default
 MIXED_COUNTED = 0.6  # share of the catalogue's mixed pixels that the statistic counts (margin 20 % each side)
+PEOPLE_PROBE = 4  # walkers in each calibration twin of moving-people
+PEOPLE_PROBES = 2  # calibration twins, each with its own walkers (one draw's share varies by about 13 %)
+MIN_SHADOWS = 10  # person-like shadows a log needs before moving-people is a candidate
+MIN_WALK_MPS = 0.1  # slower shadows are fixed objects the map lacks, not people
+
+Probe = Callable[[str], float]  # effect spec -> the mean "unexpected obstacles" difference of twins carrying it
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,8 +113,9 @@ def _mean_grazing_ramp(w: Where, onset_deg: float = 70.0) -> float:
     return float(np.clip(((g - onset_deg) / (90.0 - onset_deg)).mean(), 1e-3, 1.0)) if g.size else 0.5
 
 
-def candidates(w: Where) -> list[Candidate]:
-    """Direct estimates of the catalogue effects the significant statistics point at."""
+def candidates(w: Where, probe: Probe | None = None) -> list[Candidate]:
+    """Direct estimates of the catalogue effects the significant statistics point at (``moving-people`` only
+    with a ``probe``, which calibrates its count by simulation)."""
     s = _by(w)
     out: list[Candidate] = []
 
@@ -180,9 +191,53 @@ def candidates(w: Where) -> list[Candidate]:
         inv = lambda v: float(np.clip(v / MIXED_COUNTED, 0.0, 1.0))
         out.append(Candidate("mixed-pixels", {"p": inv(m.difference)}, {"p": ci(m, inv)},
                              ("mixed-pixel rate at depth edges",)))
+    if sig("unexpected obstacles") and probe is not None and s["unexpected obstacles"].difference > 0:
+        c = _moving_people(w, s["unexpected obstacles"], probe)
+        if c is not None:
+            out.append(c)
     for c in out:
         parse_effect(c.spec)  # every candidate is a valid catalogue spec
     return out
+
+
+def _moving_people(w: Where, u: Statistic, probe: Probe) -> Candidate | None:
+    """moving-people: size and speed from the log's shadows, the count calibrated by ``probe``."""
+    from .people import shadows
+
+    sh = shadows(w.pair)
+    if sh.runs < MIN_SHADOWS or not sh.speed_mps >= MIN_WALK_MPS:
+        return None
+    radius = float(np.clip(sh.radius_m, 0.05, 1.0))
+    speed = float(np.clip(sh.speed_mps, 0.0, 3.0))
+    per = probe(f"moving-people:n={PEOPLE_PROBE},speed={speed:.4g},radius={radius:.4g}") / PEOPLE_PROBE
+    if not per > 0:
+        return None
+    count = lambda v: max(v, 0.0) / per
+    n = max(1, int(round(count(u.difference))))
+    return Candidate("moving-people", {"n": float(n), "speed": speed, "radius": radius},
+                     {"n": (count(u.ci_low), count(u.ci_high)), "speed": sh.speed_ci, "radius": sh.radius_ci},
+                     ("unexpected obstacles",))
+
+
+def people_probe(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, seed: int = 0) -> Probe:
+    """A :data:`Probe` of twins of ``log`` (each with its own draw of the effect) against ``w``'s ideal twin,
+    measured as :func:`~.environment.environment_statistics` measured the log."""
+    from smokenav.datasets.sim.simulate import to_log
+
+    from .environment import environment_statistics, hot_beams
+    from .pairing import pair
+    from .twin import build_twin
+
+    def probe(spec: str) -> float:
+        vals = []
+        for h in range(PEOPLE_PROBES):
+            twin, _ = build_twin(log, world, path, (parse_effect(spec),), seed=seed + 101 + h)
+            p = pair(to_log(twin), w.twin, world, path)
+            stats, _ = environment_statistics(p, seed, hot_beams(p))
+            vals.extend(x.difference for x in stats if x.name == "unexpected obstacles")
+        return float(np.mean(vals)) if vals else math.nan
+
+    return probe
 
 
 def _odom_random(w: Where, t: Statistic, r: Statistic) -> Candidate:
@@ -269,7 +324,7 @@ def rank(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, seed:
     say = progress or (lambda _s: None)
     before = discrepancy(w.statistics)
     out = []
-    for c in candidates(w):
+    for c in candidates(w, people_probe(log, world, path, w, seed)):
         say(f"twin with {c.name}")
         effected, _ = build_twin(log, world, path, (parse_effect(c.spec),), seed=seed + 1)
         w2 = where(to_log(effected), world, path, seed=seed)

@@ -1,5 +1,5 @@
 """The moving-people effect: people are seen where they are, never inside walls, and they move; the
-diagnosis's environment stage sees them."""
+diagnosis's environment stage sees them, and "which" recovers their size, speed and count."""
 
 from __future__ import annotations
 
@@ -90,3 +90,30 @@ def test_the_diagnosis_names_the_environment_for_people() -> None:
     assert top == "environment" and significant
     env = {s.name: s for s in w.statistics if s.stage == "environment"}
     assert env["unexpected obstacles"].significant and not env["missing surfaces"].significant
+
+
+def test_which_recovers_the_size_speed_and_count_of_people() -> None:
+    """A known radius and speed off the effect's defaults, read back from the shadows; the count within
+    one walker of the truth (one draw of walkers varies the share of beams they shadow by about 13 %)."""
+    from smokenav.diagnose.people import shadows
+    from smokenav.diagnose.where import where
+    from smokenav.diagnose.which import candidates, people_probe
+
+    world = scenario("gen-office-5").world
+    sim = simulate_trial("gen-office-5", "tour", ["moving-people:n=4,speed=0.7,radius=0.27"], seed=2,
+                         sensors=RobotSensors(sonar=None), drive_params=DriveParams(max_duration_s=60.0))
+    log = to_log(sim)
+    w = where(log, world, sim.truth)
+    sh = shadows(w.pair)
+    assert sh.runs >= 20 and sh.matches >= 20
+    assert sh.radius_m == pytest.approx(0.27, rel=0.1) and sh.radius_ci[0] <= sh.radius_m <= sh.radius_ci[1]
+    assert sh.speed_mps == pytest.approx(0.7, rel=0.1)
+    got = {c.name: c for c in candidates(w, people_probe(log, world, sim.truth, w))}
+    assert "moving-people" not in {c.name for c in candidates(w)}, "no count without the calibration twins"
+    c = got["moving-people"]
+    assert abs(c.params["n"] - 4) <= 1, c.params
+    assert c.ci["n"][0] < c.params["n"] < c.ci["n"][1]
+    # a log without people has no person-like shadows to speak of
+    clean = simulate_trial("gen-office-5", "tour", [], seed=2, sensors=RobotSensors(sonar=None),
+                           drive_params=DriveParams(max_duration_s=60.0))
+    assert shadows(where(to_log(clean), world, clean.truth).pair).runs < 10
