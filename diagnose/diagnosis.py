@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from smokenav.datasets.sim.effects import parse_effect
+from smokenav.datasets.sim.effects import Effect, parse_effect
 from smokenav.datasets.sim.gridworld import GridWorld
 from smokenav.datasets.sim.simulate import to_log
 
@@ -213,9 +213,9 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
     lines = list(verdict(w.statistics, ranked))
     prefer = ("relations_m", "ate_m", "knn_cells") if truth_traj is None else ("ate_m", "relations_m", "knn_cells")
 
-    def rerun(specs: Sequence[str]) -> list[MapperGap]:
-        say(f"mappers on the twin with {' + '.join(sp.partition(':')[0] for sp in specs)}")
-        effected, _ = build_twin(log, ref.world, ref.path, tuple(parse_effect(sp) for sp in specs), seed=seed + 1)
+    def rerun(effects: Sequence[Effect]) -> list[MapperGap]:
+        say(f"mappers on the twin with {' + '.join(e.NAME for e in effects)}")
+        effected, _ = build_twin(log, ref.world, ref.path, tuple(effects), seed=seed + 1)
         return mapper_gaps(mappers, log, to_log(effected), truth_traj if truth_traj is not None else ref.path,
                            effected.truth, ref.world_map, None, rel,
                            _relations_on(effected.truth, rel) if rel is not None else None, seed, runs, None,
@@ -231,11 +231,11 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
                          + ", ".join(f"{c.name} {v / chosen.discrepancy_before:.0%}"
                                      for c, v in zip(chosen.members, chosen.shapley, strict=True)) + ")")
         if mappers:
-            after = rerun([top.candidate.spec])
-            after_all = rerun(chosen.specs) if len(chosen.members) > 1 else after
+            after = rerun([top.candidate.effect()])
+            after_all = rerun([m.effect() for m in chosen.members]) if len(chosen.members) > 1 else after
     elif given_effects:
         lines.append("given: " + " + ".join(given_effects) + " (not fitted on this log)")
         if mappers:
-            after = rerun([given_effects[0]])
-            after_all = rerun(list(given_effects)) if len(given_effects) > 1 else after
+            after = rerun([parse_effect(given_effects[0])])
+            after_all = rerun([parse_effect(g) for g in given_effects]) if len(given_effects) > 1 else after
     return Diagnosis(log, ref, w, tuple(gaps), tuple(lines), seed, effects, tuple(after), chosen, tuple(after_all))

@@ -20,7 +20,6 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from smokenav.datasets.sim.effects import parse_effect
 from smokenav.datasets.sim.gridworld import GridWorld
 from smokenav.datasets.sim.world import World
 
@@ -83,7 +82,7 @@ def select(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, ran
     def d(names: frozenset[str]) -> float:
         if names not in left:
             say(f"twin with {' + '.join(sorted(names))}")
-            effects = tuple(parse_effect(by_name[n].spec) for n in sorted(names))
+            effects = tuple(by_name[n].effect() for n in sorted(names))
             twin, _ = build_twin(log, world, path, effects, seed=seed + 1)
             left[names] = remaining(w.statistics, where(to_log(twin), world, path, seed=seed,
                                                         calibrate=False).statistics,

@@ -40,6 +40,7 @@ EFFECT_STAGE = {
     "range-bias": "laser", "range-noise": "laser", "mixed-pixels": "laser", "dropout": "laser",
     "mount-offset": "laser",
     "smoke": "environment", "glass": "environment", "moving-people": "environment",
+    "moved-furniture": "environment",
 }
 
 
@@ -50,7 +51,8 @@ EFFECT_KEY = {"latency": "scan-odometry lag", "time-offset": "scan-odometry lag"
 WHICH_NAMES = {"odom-systematic": "odom-systematic", "odom-random": "odom-random", "latency": "time-offset", "time-offset": "time-offset",
                "range-bias": "range-bias", "range-noise": "range-noise", "mixed-pixels": "mixed-pixels",
                "dropout": "dropout", "mount-offset": "mount-offset", "motion-distortion": "motion-distortion",
-               "stamp-jitter": "stamp-jitter", "scan-drop": "scan-drop", "moving-people": "moving-people"}
+               "stamp-jitter": "stamp-jitter", "scan-drop": "scan-drop", "moving-people": "moving-people",
+               "moved-furniture": "moved-furniture"}
 # the value of each parameter at which the effect does nothing, and the magnitude its typical range reaches
 NEUTRAL = {"Ed": 1.0, "Eb": 1.0, "scale": 1.0}
 TYPICAL = {  # (effect, parameter) -> the largest magnitude its typical real range reaches
@@ -62,7 +64,7 @@ TYPICAL = {  # (effect, parameter) -> the largest magnitude its typical real ran
     ("dropout", "p"): 0.01, ("dropout", "p_grazing"): 1.0, ("mount-offset", "x"): 0.03,
     ("mount-offset", "y"): 0.03, ("mount-offset", "yaw"): 0.03, ("stamp-jitter", "sigma"): 0.03,
     ("scan-drop", "p"): 0.1, ("moving-people", "n"): 10, ("moving-people", "speed"): 1.5,
-    ("moving-people", "radius"): 0.3}
+    ("moving-people", "radius"): 0.3, ("moved-furniture", "n"): 4, ("moved-furniture", "shift"): 2.0}
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,7 +99,11 @@ DRAWS: dict[str, dict[str, tuple[float, float, bool, float, int]]] = {
     "glass": {"p_pass": (0.3, 0.95, False, 0.0, 3)},
     "moving-people": {"n": (0.5, 10.49, False, 0.0, 0), "speed": (0.5, 1.5, False, 0.0, 3),
                       "radius": (0.15, 0.3, False, 0.0, 3)},
+    "moved-furniture": {"n": (0.5, 4.49, False, 0.0, 0), "shift": (0.3, 2.0, False, 0.0, 3),
+                        "turn": (0.0, 0.7, False, 0.0, 3)},
 }
+# kinds of generated world with furniture to move
+FURNISHED = ("office", "repeated-rooms", "clutter")
 
 
 def draw_effect(rng: np.random.Generator, name: str) -> str:
@@ -124,6 +130,8 @@ def cases(count: int, seed: int) -> Iterator[Case]:
         eff = effects[n % len(effects)]
         if eff == "glass":
             world, trial = "glass-corridor", str(rng.choice(["1", "2"]))
+        elif eff == "moved-furniture":
+            world, trial = f"gen-{FURNISHED[int(rng.integers(len(FURNISHED)))]}-{int(rng.integers(10_000))}", "tour"
         elif rng.random() < 0.25:
             world, trial = study[int(rng.integers(len(study)))]
         else:  # a generated world of its own for every case
@@ -188,7 +196,8 @@ def which_cases(count: int, seed: int, names: list[str] | None = None) -> Iterat
     names = names or list(WHICH_NAMES)
     for n in range(count):
         eff = names[n % len(names)]
-        world, trial = f"gen-{KINDS[int(rng.integers(len(KINDS)))]}-{int(rng.integers(10_000, 20_000))}", "tour"
+        kinds = FURNISHED if eff == "moved-furniture" else KINDS
+        world, trial = f"gen-{kinds[int(rng.integers(len(kinds)))]}-{int(rng.integers(10_000, 20_000))}", "tour"
         laser = list(LASER_MODELS)[int(rng.integers(len(LASER_MODELS)))]
         spec = draw_effect(rng, eff)
         yield Case(f"{n}:{world}/{laser}/{spec}", world, trial, laser, spec, EFFECT_STAGE[eff], int(rng.integers(2**31)))
@@ -207,7 +216,8 @@ def pair_cases(count: int, seed: int) -> Iterator[Case]:
         a, b = rng.choice(len(stages), size=2, replace=False)
         ea = by_stage[stages[a]][int(rng.integers(len(by_stage[stages[a]])))]
         eb = by_stage[stages[b]][int(rng.integers(len(by_stage[stages[b]])))]
-        world = f"gen-{KINDS[int(rng.integers(len(KINDS)))]}-{int(rng.integers(20_000, 30_000))}"
+        kinds = FURNISHED if "moved-furniture" in (ea, eb) else KINDS
+        world = f"gen-{kinds[int(rng.integers(len(kinds)))]}-{int(rng.integers(20_000, 30_000))}"
         laser = list(LASER_MODELS)[int(rng.integers(len(LASER_MODELS)))]
         spec = f"{draw_effect(rng, ea)};{draw_effect(rng, eb)}"
         yield Case(f"{n}:{world}/{laser}/{spec}", world, "tour", laser, spec, "", int(rng.integers(2**31)))
@@ -275,7 +285,7 @@ def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_m
         runs: dict = {}
         gt = sc.world.ground_truth_map()
         before = mapper_gaps(mappers, log, twin_log, sim.truth, w.twin.truth, gt, gt, runs=runs)
-        eff_twin, _ = build_twin(log, world, sim.truth, (parse_effect(top.spec),), seed=1)
+        eff_twin, _ = build_twin(log, world, sim.truth, (top.effect(),), seed=1)
         after = mapper_gaps(mappers, log, to_log(eff_twin), sim.truth, eff_twin.truth, gt, gt, runs=runs)
         row["gaps"] = {f"{b.mapper}/{m}": {"before": b.metrics_log[m] - b.metrics_twin[m],
                                            "after": a.metrics_log[m] - a.metrics_twin[m]}

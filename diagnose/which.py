@@ -36,7 +36,7 @@ from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
-from smokenav.datasets.sim.effects import parse_effect
+from smokenav.datasets.sim.effects import Effect, parse_effect
 from smokenav.datasets.sim.gridworld import GridWorld
 from smokenav.datasets.sim.world import World
 
@@ -68,11 +68,19 @@ class Candidate:
     # (param, anchor, factor): param = factor x anchor, where the statistics pin down fewer numbers than the
     # effect has parameters (odom-random's four variances from two noise statistics)
     tied: tuple[tuple[str, str, float], ...] = ()
+    # moved-furniture: the pieces' fitted moves (mapped centre x, y, shift dx, dy, turn), which a twin carries
+    # instead of a random draw; the spec alone gives the draw
+    moves: tuple[tuple[float, float, float, float, float], ...] = ()
 
     @property
     def spec(self) -> str:
         body = ",".join(f"{k}={v:.6g}" for k, v in self.params.items())
         return f"{self.name}:{body}" if body else self.name
+
+    def effect(self) -> Effect:
+        """The catalogue effect a twin carries for this candidate."""
+        e = parse_effect(self.spec)
+        return replace(e, moves=self.moves) if self.moves else e  # type: ignore[call-arg]
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,7 +100,9 @@ class Ranked:
         c = self.candidate
         return {"name": c.name, "params": c.params, "ci": {k: list(v) for k, v in c.ci.items()},
                 "share": self.share, "source": list(c.source), "discrepancy_after": self.discrepancy_after,
-                "refinement": self.refinement.as_dict() if self.refinement is not None else None}
+                "refinement": self.refinement.as_dict() if self.refinement is not None else None,
+                **({"moves": [{"from": [x, y], "shift": [dx, dy], "turn": t} for x, y, dx, dy, t in c.moves]}
+                   if c.moves else {})}
 
 
 def discrepancy(stats: tuple[Statistic, ...]) -> float:
@@ -113,9 +123,10 @@ def _mean_grazing_ramp(w: Where, onset_deg: float = 70.0) -> float:
     return float(np.clip(((g - onset_deg) / (90.0 - onset_deg)).mean(), 1e-3, 1.0)) if g.size else 0.5
 
 
-def candidates(w: Where, probe: Probe | None = None) -> list[Candidate]:
+def candidates(w: Where, probe: Probe | None = None, world: World | GridWorld | None = None) -> list[Candidate]:
     """Direct estimates of the catalogue effects the significant statistics point at (``moving-people`` only
-    with a ``probe``, which calibrates its count by simulation)."""
+    with a ``probe``, which calibrates its count by simulation; ``moved-furniture`` only with the twin's
+    ``world`` of segments, whose pieces it looks for)."""
     s = _by(w)
     out: list[Candidate] = []
 
@@ -195,6 +206,10 @@ def candidates(w: Where, probe: Probe | None = None) -> list[Candidate]:
         c = _moving_people(w, s["unexpected obstacles"], probe)
         if c is not None:
             out.append(c)
+    if isinstance(world, World):  # pieces gone are judged per piece: a global share dilutes one seen briefly
+        c = _moved_furniture(w, world)
+        if c is not None:
+            out.append(c)
     for c in out:
         parse_effect(c.spec)  # every candidate is a valid catalogue spec
     return out
@@ -217,6 +232,28 @@ def _moving_people(w: Where, u: Statistic, probe: Probe) -> Candidate | None:
     return Candidate("moving-people", {"n": float(n), "speed": speed, "radius": radius},
                      {"n": (count(u.ci_low), count(u.ci_high)), "speed": sh.speed_ci, "radius": sh.radius_ci},
                      ("unexpected obstacles",))
+
+
+def _moved_furniture(w: Where, world: World) -> Candidate | None:
+    """moved-furniture from the pieces found moved (:mod:`.furniture`): their count, the median distance they
+    moved and twice their mean turn (the effect turns each uniformly up to ``turn``); the twin carries the
+    fitted moves themselves."""
+    from .furniture import GONE, moved_pieces
+
+    moves = moved_pieces(w.pair, world)
+    if not moves:
+        return None
+    seen = [m for m in moves if math.isfinite(m.turn)]
+    dist = np.array([m.distance for m in seen])
+    shift = float(np.median(dist)) if dist.size else 1.0
+    turn = float(np.clip(2.0 * np.mean([abs(m.turn) for m in seen]), 0.0, math.pi / 4)) if seen else 0.5
+    sure = sum(m.gone >= (1.0 + GONE) / 2.0 for m in moves)
+    return Candidate("moved-furniture", {"n": float(len(moves)), "shift": shift, "turn": turn},
+                     {"n": (float(sure), float(len(moves))),
+                      "shift": (float(dist.min()), float(dist.max())) if dist.size else (0.0, math.inf),
+                      "turn": (0.0, math.pi / 4)},
+                     ("missing surfaces", "unexpected obstacles"),
+                     moves=tuple((m.centre[0], m.centre[1], m.shift[0], m.shift[1], m.turn) for m in seen))
 
 
 def people_probe(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, seed: int = 0) -> Probe:
@@ -324,9 +361,9 @@ def rank(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, seed:
     say = progress or (lambda _s: None)
     before = discrepancy(w.statistics)
     out = []
-    for c in candidates(w, people_probe(log, world, path, w, seed)):
+    for c in candidates(w, people_probe(log, world, path, w, seed), world):
         say(f"twin with {c.name}")
-        effected, _ = build_twin(log, world, path, (parse_effect(c.spec),), seed=seed + 1)
+        effected, _ = build_twin(log, world, path, (c.effect(),), seed=seed + 1)
         w2 = where(to_log(effected), world, path, seed=seed)
         out.append(Ranked(c, before, remaining(w.statistics, w2.statistics, _on_clock((c,))), w2.stage_scores()))
     out.sort(key=lambda r: r.discrepancy_after)

@@ -219,6 +219,49 @@ class MovingPeople(Effect):
 
 
 @dataclass(frozen=True)
+class MovedFurniture(Effect):
+    """Furniture moved since the map was made (:mod:`.furniture`): up to ``n`` free-standing pieces near the
+    route stand ``shift`` metres away, turned by up to ``turn``, in the world the log saw; the map, and so a
+    twin, has them where they were. New surfaces where the map has none, and map surfaces that are gone.
+    Needs a world of segments. The laser only (the sonar ring sees the mapped layout)."""
+
+    NAME: ClassVar[str] = "moved-furniture"
+    STAGE: ClassVar[int] = 5
+    SUMMARY: ClassVar[str] = "furniture moved since the map was made: surfaces the map lacks, and mapped ones gone"
+    n: int = param(2, "pieces moved", "1", "1-5")
+    shift: float = param(1.0, "how far each piece moved", "m", "0.3-2")
+    turn: float = param(0.5, "largest turn of a piece about its centre (the diagnosis tells turns apart up to pi/4)", "rad", "0-0.8")
+    max_size: float = param(1.5, "largest piece (diagonal of its outline) that counts as furniture", "m", "1-2")
+    # not a catalogue parameter: the moves a diagnosis fitted, (mapped centre x, y, shift dx, dy, turn) per piece
+    # (m, rad), which replace the random draw of n, shift and turn
+    moves: tuple[tuple[float, float, float, float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.shift < 0 or self.turn < 0 or self.max_size <= 0:
+            raise UsageError(f"effect moved-furniture: shift {self.shift} and turn {self.turn} must be >= 0 "
+                             f"and max_size {self.max_size} > 0")
+
+    def laser(self, s: BeamState, rng: np.random.Generator, ctx: Any) -> None:
+        from .furniture import move_furniture, place_furniture
+        from .world import World
+
+        key = ("moved-furniture", self)
+        moved = ctx.state.get(key)
+        if moved is None:  # moved once, at the first scan, from this effect's own stream
+            if not isinstance(ctx.world, World):
+                raise UsageError("effect moved-furniture needs a world of segments (a map has no pieces to move)")
+            moved = ctx.state[key] = (place_furniture(ctx.world, self.moves, self.max_size) if self.moves else
+                                      move_furniture(ctx.world, ctx.route, self.n, self.shift, self.turn,
+                                                     self.max_size, rng))
+        world, which = moved
+        if not which:
+            return
+        d_all, i_all, d_op, i_op = world.cast(s.origin, s.angles, 1e4)
+        s.ranges, s.segment, s.d_opaque, s.seg_opaque = d_all.copy(), i_all, d_op, i_op
+        s.cos_incidence = world.cos_incidence(s.angles, i_all)
+
+
+@dataclass(frozen=True)
 class MixedPixels(Effect):
     """Mixed pixels at depth edges: a beam straddling an edge reads a range between both surfaces."""
 
@@ -464,6 +507,7 @@ CATALOGUE: dict[str, type[Effect]] = {
     c.NAME: c
     for c in (OdomSystematic, OdomRandom, RangeNoise, RangeBias, Dropout, MixedPixels, NoReturnEncoding,
               MotionDistortion, Latency, TimeOffset, StampJitter, ScanDrop, MountOffset, Smoke, Glass, MovingPeople,
+              MovedFurniture,
               SonarSpecular, SonarMultipath, SonarCrosstalk, SmokeSensorLag)
 }
 
@@ -475,7 +519,7 @@ def parse_effect(spec: str) -> Effect:
     if cls is None:
         raise UsageError(f"unknown effect {name!r}; effects: {', '.join(CATALOGUE)}")
     kwargs: dict[str, Any] = {}
-    known = {f.name: f for f in fields(cls)}
+    known = {f.name: f for f in fields(cls) if "help" in f.metadata}
     for pair in filter(None, (p.strip() for p in rest.split(","))):
         key, sep, value = pair.partition("=")
         if not sep or key not in known:
@@ -498,6 +542,8 @@ def describe_catalogue() -> str:
     for name, cls in CATALOGUE.items():
         lines.append(f"{name}: {cls.SUMMARY}")
         for f in fields(cls):
+            if "help" not in f.metadata:  # set by code, not by a spec
+                continue
             default = f.default if f.default is not MISSING else None
             md = f.metadata
             lines.append(f"    {f.name} = {default} {md.get('unit', '')}  {md.get('help', '')}"
