@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import psutil
+from smokenav.core.proc import PARENT_ENV
 
 from .worker import write_failed
 
@@ -87,7 +88,8 @@ def run_isolated(job: dict[str, Any], timeout_s: float, memory_limit_mb: float, 
         err_file = Path(tmp) / "stderr.txt"
         with open(err_file, "wb") as err:
             child = subprocess.Popen([sys.executable, "-m", "smokenav.bench.worker", str(job_file)],
-                                     stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
+                                     stdout=subprocess.DEVNULL, stderr=err, start_new_session=True,
+                                     env={**os.environ, PARENT_ENV: str(os.getpid())})
         with _LOCK:
             _LIVE.add(child.pid)
         proc = psutil.Process(child.pid)

@@ -120,6 +120,11 @@ def main(argv: list[str] | None = None) -> int:
     if len(args) != 1:
         print("usage: python -m smokenav.bench.worker JOB.json", file=sys.stderr)
         return 2
+    from smokenav.core.proc import PARENT_ENV, die_with_parent
+
+    parent = os.environ.get(PARENT_ENV, "")
+    if parent.isdigit():  # a bench killed outright (SIGKILL, SIGTERM) takes its runs with it
+        die_with_parent(int(parent))
     execute(json.loads(Path(args[0]).read_text()))
     return 0
 

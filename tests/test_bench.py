@@ -220,6 +220,33 @@ def test_sigkill_midway_loses_no_finished_run_and_redoes_none(tmp_path) -> None:
     assert not [d for d in runs.glob(".*") if d.is_dir()]  # no temporary directories left behind
 
 
+def test_no_worker_outlives_a_bench_killed_outright(tmp_path) -> None:
+    """SIGKILL to the bench alone (not its group: the workers have sessions of their own) takes the running
+    workers with it."""
+    import psutil
+
+    path = write(tmp_path, """
+        name: orphans
+        datasets:
+          - {label: a1, log: "sim:mrl-arena:1"}
+          - {label: a2, log: "sim:mrl-arena:2"}
+        mappers: [hector, gmapping]
+    """)
+    cmd = [sys.executable, "-m", "smokenav.cli.main", "bench", str(path), "-o", str(tmp_path / "res"), "--jobs", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 120
+    workers: list[psutil.Process] = []
+    while time.monotonic() < deadline and proc.poll() is None and not workers:
+        workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
+                   if "smokenav.bench.worker" in " ".join(c.cmdline())]
+        time.sleep(0.05)
+    assert workers, "no worker started"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    _, alive = psutil.wait_procs(workers, timeout=10)
+    assert not alive, [w.pid for w in alive]
+
+
 def test_dask_gives_the_same_table_as_the_local_pool(tmp_path) -> None:
     distributed = pytest.importorskip("distributed")
     suite = load_suite(write(tmp_path, TINY))

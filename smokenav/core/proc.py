@@ -8,6 +8,7 @@ import signal
 import sys
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
+PARENT_ENV = "SMOKENAV_PARENT_PID"  # a child started with this set to its parent's pid dies with it
 
 
 def die_with_parent(parent_pid: int) -> None:
