@@ -1,7 +1,7 @@
 """Which pieces of furniture moved since the map was made, and where to.
 
 The twin's world knows its pieces (:func:`smokenav.datasets.sim.furniture.pieces`). A piece the log reads
-past, on at least :data:`GONE` of the beams the twin ended on its outline, is gone from where the map has
+past, on at least :data:`GONE` of the beams the twin ended on its outline, has moved from where the map has
 it. The log's returns short of the map, grouped into objects (touching cells), are where pieces may have
 gone: each gone piece's outline is fitted, turned and shifted, to each object within reach of it
 (:data:`REACH_M`; a truncated least-squares fit, Nelder-Mead from several turns within ±45 degrees: a
@@ -26,7 +26,9 @@ from smokenav.datasets.sim.world import World
 from .laser import GATE_M
 from .pairing import Pair
 
-GONE = 0.5  # share of a piece's beams read past it that makes it gone
+# share of a piece's beams read past it that makes it gone: a piece pushed by a third of its size along a face
+# uncovers about that share of it; pieces left in place read past on a few per cent at most (dropouts)
+GONE = 0.2
 MIN_AIMED = 20  # beams the twin must have ended on a piece to judge it
 MAX_SIZE_M = 2.0  # largest piece considered (the effect's default moves up to 1.5 m)
 REACH_M = 3.0  # from the piece's mapped centre to the returns that may be it, moved

@@ -4,8 +4,9 @@ A person at the laser's height is, to the catalogue's ``moving-people`` effect, 
 from distance d to its centre it covers adjacent beams over an angle w = 2 asin(r / d), and the nearest of
 them reads d - r. A run of k adjacent beams all short of the mapped surface (beyond the gate), whose two
 neighbours read the surface itself, is such a shadow: with s = sin(k Δθ / 2) (k Δθ is an unbiased width: a
-circle spanning w radians covers w / Δθ beams on average) and m its nearest range, r = m s / (1 - s). Runs
-cut by a depth edge of the twin, a no-return or another shadow are left out, so a person half behind a
+circle spanning w radians covers w / Δθ beams on average) and m its nearest range, r = m s / (1 - s). A
+neighbour with nothing in range for the log and the twin alike counts as background too. Runs cut by a
+depth edge of the twin, a dropout or another shadow are left out, so a person half behind a
 corner does not shrink the estimate; the median over runs is the radius.
 
 The centre of each shadow, at m + r along its middle beam in the map frame, is matched to the nearest
@@ -79,7 +80,8 @@ def shadows(p: Pair, seed: int = 0) -> Shadows:
         hit = np.isfinite(real) & (real >= p.range_min) & (real < p.range_max)
         e = real - p.twin
         short = hit & ~np.isnan(p.twin) & ~near_edge & (e < -GATE_M)
-        background = p.usable() & ~near_edge & (np.abs(e) <= GATE_M)
+        # the mapped surface, or nothing in range for both (a person against the end of a long corridor)
+        background = ((p.usable() & (np.abs(e) <= GATE_M)) | (~hit & ~p.twin_hit() & ~np.isnan(p.twin))) & ~near_edge
     scan, first, k = _runs(short, background)
     keep = k >= MIN_BEAMS
     scan, first, k = scan[keep], first[keep], k[keep]

@@ -241,13 +241,13 @@ def _moved_furniture(w: Where, world: World) -> Candidate | None:
     from .furniture import GONE, moved_pieces
 
     moves = moved_pieces(w.pair, world)
-    if not moves:
-        return None
     seen = [m for m in moves if math.isfinite(m.turn)]
+    if not seen:  # a piece read past but found nowhere is as likely glass or dropouts as furniture
+        return None
     dist = np.array([m.distance for m in seen])
     shift = float(np.median(dist)) if dist.size else 1.0
     turn = float(np.clip(2.0 * np.mean([abs(m.turn) for m in seen]), 0.0, math.pi / 4)) if seen else 0.5
-    sure = sum(m.gone >= (1.0 + GONE) / 2.0 for m in moves)
+    sure = sum(m.gone >= 2.0 * GONE for m in moves)
     return Candidate("moved-furniture", {"n": float(len(moves)), "shift": shift, "turn": turn},
                      {"n": (float(sure), float(len(moves))),
                       "shift": (float(dist.min()), float(dist.max())) if dist.size else (0.0, math.inf),
