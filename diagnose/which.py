@@ -17,8 +17,9 @@ produces it, in the effect's own units:
   mixed pixels the statistic counts (0.6);
 - ``moving-people``: the radius and walking speed from the shadows people cast (:mod:`.people`), and the
   count from the excess of unexpected obstacles over what :data:`PEOPLE_PROBE` walkers of that size give in
-  :data:`PEOPLE_PROBES` twins (the share of beams a walker shadows depends on the route and the building,
-  which no formula knows; it is additive in the walkers as long as they seldom shadow each other).
+  :data:`PEOPLE_PROBES` twins, calibrated once more at the count so found (the share of beams a walker
+  shadows depends on the route and the building, which no formula knows; the share per walker falls slowly
+  as walkers shadow each other).
 
 The confidence interval of a parameter is the statistic's 95 % interval carried through the same formula.
 Each candidate is then simulated in a twin, whose statistics against the ideal twin are measured exactly as
@@ -224,11 +225,17 @@ def _moving_people(w: Where, u: Statistic, probe: Probe) -> Candidate | None:
         return None
     radius = float(np.clip(sh.radius_m, 0.05, 1.0))
     speed = float(np.clip(sh.speed_mps, 0.0, 3.0))
-    per = probe(f"moving-people:n={PEOPLE_PROBE},speed={speed:.4g},radius={radius:.4g}") / PEOPLE_PROBE
+    spec = lambda k: f"moving-people:n={k},speed={speed:.4g},radius={radius:.4g}"
+    per = probe(spec(PEOPLE_PROBE)) / PEOPLE_PROBE
     if not per > 0:
         return None
+    n = max(1, int(round(max(u.difference, 0.0) / per)))
+    if n != PEOPLE_PROBE:  # walkers shadow each other: the share per walker falls as they grow in number, so
+        again = probe(spec(n)) / n  # calibrate once more at the count found
+        if again > 0:
+            per = again
+            n = max(1, int(round(max(u.difference, 0.0) / per)))
     count = lambda v: max(v, 0.0) / per
-    n = max(1, int(round(count(u.difference))))
     return Candidate("moving-people", {"n": float(n), "speed": speed, "radius": radius},
                      {"n": (count(u.ci_low), count(u.ci_high)), "speed": sh.speed_ci, "radius": sh.radius_ci},
                      ("unexpected obstacles",))
