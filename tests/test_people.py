@@ -25,7 +25,7 @@ def test_a_beam_returns_from_the_near_side_of_a_person(ox, oy, ang, cx, cy, r) -
     d = hit_distances(np.array([[ox, oy]]), np.array([ang]), np.array([[cx, cy]]), r)[0]
     u = np.array([math.cos(ang), math.sin(ang)])
     f = np.array([ox - cx, oy - cy])
-    inside = f @ f < r * r
+    inside = f @ f <= r * r  # an origin on the circle is in it (the hit would be at 0 m)
     # the exact answer: the smaller positive root of |f + d u| = r, for an origin outside the circle
     b, c = f @ u, f @ f - r * r
     disc = b * b - c
