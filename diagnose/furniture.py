@@ -20,8 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
-from smokenav.datasets.sim.furniture import pieces
+from smokenav.datasets.sim.furniture import pieces, placed
 from smokenav.datasets.sim.world import World
+from smokenav.datasets.sim.world import segment_distance as _dist
 
 from .laser import GATE_M
 from .pairing import Pair
@@ -57,20 +58,8 @@ class Move:
                 "aimed": self.aimed, "support": self.support}
 
 
-def _dist(points: NDArray[np.float64], outline: NDArray[np.float64]) -> NDArray[np.float64]:
-    a = outline[None, :, :2]
-    ab = outline[None, :, 2:] - a
-    q = points[:, None, :]
-    t = np.clip(((q - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0.0, 1.0)
-    d = q - (a + t[..., None] * ab)
-    return np.hypot(d[..., 0], d[..., 1]).min(axis=1)
-
-
 def _placed(outline: NDArray[np.float64], c: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
-    cs, sn = math.cos(x[2]), math.sin(x[2])
-    p = outline.reshape(-1, 2) - c
-    q = np.column_stack((cs * p[:, 0] - sn * p[:, 1], sn * p[:, 0] + cs * p[:, 1])) + c + x[:2]
-    return q.reshape(-1, 4)
+    return placed(outline, c, float(x[0]), float(x[1]), float(x[2]))
 
 
 def _endpoints(p: Pair, ranges: NDArray[np.float64], sel: NDArray[np.bool_]) -> NDArray[np.float64]:
@@ -134,10 +123,10 @@ def _fit(outline: NDArray[np.float64], c: NDArray[np.float64], pts: NDArray[np.f
     """The shift and turn that put the most of ``pts`` on ``outline`` without standing where the log's beams
     went through, and how many of ``pts`` it puts there."""
     def cost(x: NDArray[np.float64]) -> float:
-        placed = _placed(outline, c, x)
+        there = _placed(outline, c, x)
         over = max(abs(x[2]) - MAX_TURN_RAD, 0.0) / 0.01  # outside the turns told apart: a steep wall
-        return float((np.minimum(_dist(pts, placed), TRUNCATE_M) ** 2).sum()
-                     + TRUNCATE_M**2 * (rays.through(placed) + pts.shape[0] * over))
+        return float((np.minimum(_dist(pts, there), TRUNCATE_M) ** 2).sum()
+                     + TRUNCATE_M**2 * (rays.through(there) + pts.shape[0] * over))
 
     t0 = pts.mean(0) - c
     starts = [np.array([t0[0], t0[1], r]) for r in np.linspace(-MAX_TURN_RAD, MAX_TURN_RAD, 5)]

@@ -58,6 +58,15 @@ def pieces(world: World, max_size: float) -> list[NDArray[np.int64]]:
     return out
 
 
+def placed(outline: NDArray[np.float64], centre: NDArray[np.float64], dx: float, dy: float, turn: float
+           ) -> NDArray[np.float64]:
+    """``outline`` ((S, 4) segments) turned by ``turn`` about ``centre`` and shifted by (dx, dy)."""
+    cs, sn = math.cos(turn), math.sin(turn)
+    p = outline.reshape(-1, 2) - centre
+    q = np.column_stack((cs * p[:, 0] - sn * p[:, 1], sn * p[:, 0] + cs * p[:, 1])) + centre + (dx, dy)
+    return q.reshape(-1, 4)
+
+
 def _inside(points: NDArray[np.float64], outline: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Whether each point lies inside the closed outline (crossing number over its segments)."""
     x, y = points[:, 0:1], points[:, 1:2]
@@ -107,10 +116,7 @@ def place_furniture(world: World, moves: tuple[tuple[float, float, float, float,
         if math.hypot(centres[k, 0] - x, centres[k, 1] - y) > 0.05:
             continue
         idx = found[k]
-        cs, sn = math.cos(rot), math.sin(rot)
-        p = seg[idx].reshape(-1, 2) - centres[k]
-        q = np.column_stack((cs * p[:, 0] - sn * p[:, 1], sn * p[:, 0] + cs * p[:, 1])) + centres[k] + (dx, dy)
-        seg[idx] = q.reshape(-1, 4)
+        seg[idx] = placed(seg[idx], centres[k], dx, dy, rot)
         moved.append(int(idx[0]))
     return (World(world.name, seg, world.material_index, world.materials, world.bounds, world.description,
                   world.resolution, world.free_regions), tuple(moved))
@@ -156,11 +162,7 @@ def move_furniture(world: World, route: NDArray[np.float64], count: int, shift: 
             a, rot = rng.uniform(-math.pi, math.pi), rng.uniform(-turn, turn)
             if others.segments.shape[0] and others.cast(c[None], np.array([a]), shift + 1.0)[0][0] <= shift:
                 continue  # pushed, not carried through a wall
-            cs, sn = math.cos(rot), math.sin(rot)
-            p = seg[idx].reshape(-1, 2) - c
-            q = np.column_stack((cs * p[:, 0] - sn * p[:, 1], sn * p[:, 0] + cs * p[:, 1]))
-            q += c + shift * np.array([math.cos(a), math.sin(a)])
-            outline = q.reshape(-1, 4)
+            outline = placed(seg[idx], c, shift * math.cos(a), shift * math.sin(a), rot)
             if _clear(others, outline, route):
                 seg[idx] = outline
                 moved.append(int(idx[0]))

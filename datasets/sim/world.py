@@ -63,6 +63,20 @@ class SmokeZone:
         return self.extinction * (1.0 if self.rise_s <= 0 else min(1.0, (t - self.t_on) / self.rise_s))
 
 
+def segment_distance(xy: NDArray[np.floating], segments: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Distance (m) from each (x, y) to the nearest of ``segments`` ((S, 4): x0 y0 x1 y1)."""
+    p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    a = segments[:, :2]
+    ab = segments[:, 2:4] - a
+    out = np.empty(p.shape[0])
+    for i0 in range(0, p.shape[0], 2048):  # bounded memory for long routes
+        q = p[i0:i0 + 2048, None, :]
+        t = np.clip(((q - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0.0, 1.0)
+        d = q - (a + t[..., None] * ab)
+        out[i0:i0 + 2048] = np.hypot(d[..., 0], d[..., 1]).min(axis=1)
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class World:
     """Geometry (segments with a material each) plus the bounds of its ground-truth map."""
@@ -117,16 +131,7 @@ class World:
 
     def clearance(self, xy: NDArray[np.floating]) -> NDArray[np.float64]:
         """Distance (m) from each (x, y) to the nearest wall or obstacle segment."""
-        p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        a = self.segments[:, :2]
-        ab = self.segments[:, 2:4] - a
-        out = np.empty(p.shape[0])
-        for i0 in range(0, p.shape[0], 2048):  # bounded memory for long routes
-            q = p[i0:i0 + 2048, None, :]
-            t = np.clip(((q - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0.0, 1.0)
-            d = q - (a + t[..., None] * ab)
-            out[i0:i0 + 2048] = np.hypot(d[..., 0], d[..., 1]).min(axis=1)
-        return out
+        return segment_distance(xy, self.segments)
 
     def ground_truth_map(self, resolution: float | None = None) -> OccupancyGrid:
         """Occupied cells under every segment, free inside ``free_regions`` (or the bounds), unknown elsewhere."""
