@@ -287,10 +287,13 @@ def people_probe(log: Log, world: World | GridWorld, path: Trajectory2D, w: Wher
 def _odom_random(w: Where, t: Statistic, r: Statistic) -> Candidate:
     """odom-random from the excess noise per square root of travel and turn (Thrun et al. 2005, Table 5.6 model).
 
-    Summed over a segment's increments, the model's translation variance is a3 x (increment length delta) per
-    metre of straight travel, and its heading variance 2 a2 delta per metre plus a1 x (turn per increment) per
-    radian turned. With a4 = a3 and a1 = 4 a2 (the catalogue's default ratios: two statistics pin down two
-    numbers), the excess variance of the log over the twin gives a3 and a2."""
+    The simulator draws the model's noise on a differential drive's arc (rot1 = rot2 = half the increment's turn
+    theta, :func:`smokenav.datasets.sim.simulate._noisy_chain`), so an increment's heading variance is
+    a1 theta^2 / 2 + 2 a2 delta^2 and its translation variance a3 delta^2 + a4 theta^2 / 2. Summed over a
+    segment, that is 2 a2 delta per metre of straight travel plus a1 theta / 2 per radian turned (delta and
+    theta the twin's mean increments), and a3 delta per metre. With a4 = a3 and a1 = 4 a2 (the catalogue's
+    default ratios: two statistics pin down two numbers), the excess variance of the log over the twin gives
+    a3 and a2."""
     o = w.odometry
     assert o is not None
     lengths, turns = o.seg_length, np.abs(o.seg_turn)
@@ -300,7 +303,7 @@ def _odom_random(w: Where, t: Statistic, r: Statistic) -> Candidate:
     def excess(st: Statistic, v: float) -> float:
         return max((st.twin + v) ** 2 - st.twin**2, 0.0) if math.isfinite(st.twin) else max(v, 0.0) ** 2
 
-    per_a2 = 2.0 * delta * f_dist + 4.0 * turn_inc * (1.0 - f_dist)
+    per_a2 = 2.0 * delta * f_dist + 2.0 * turn_inc * (1.0 - f_dist)  # a1 theta / 2 = 2 a2 theta
     a3 = lambda v: excess(t, v) / max(delta, 1e-6)
     a2 = lambda v: excess(r, v) / max(per_a2, 1e-6)
     ci = lambda st, f: (f(st.ci_low), f(st.ci_high)) if math.isfinite(st.ci_low) else (f(st.difference),) * 2

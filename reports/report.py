@@ -267,6 +267,7 @@ def write_report(results: Path, out: Path) -> Path:
 
     _smoke_section(r, ok, results, fig_dir)
     _validation_section(r, results)
+    _halves_section(r, results)
 
     # --- failures and the manifest ------------------------------------------------
     bad = table[table["status"] != "ok"]
@@ -332,6 +333,37 @@ def _validation_section(r: _Report, results: Path) -> None:
     df = pd.DataFrame(rows)
     df.index = range(1, len(df) + 1)
     r.table("diagnosis_validation", df, "blind validation of the diagnosis")
+
+
+def _halves_section(r: _Report, results: Path) -> None:
+    """The out-of-sample tests of the diagnosis written under RESULTS/halves/ by `smokenav diagnose-halves`."""
+    rows = []
+    for f in sorted((results / "halves").glob("*/halves.json")):
+        try:
+            body = json.loads(f.read_text())
+            fitted, gaps = body["fitted_first_half"], body["second_half"]["gap"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            r.para(f"{f}: not an out-of-sample result ({exc})")
+            continue
+
+        def pct(x: Any, ok: bool) -> float | str:
+            return (100.0 * float(x) if x is not None else math.nan) if ok else "below noise"
+
+        for m, g in sorted(gaps.items()):
+            ok = bool(g.get("measurable"))
+            rows.append({"log": f.parent.name, "fitted on the first half": " + ".join(fitted) or "nothing",
+                         "mapper": m, "metric": g.get("metric") or "", "gap": g.get("gap"),
+                         "after top": g.get("after_top"), "closed top %": pct(g.get("closed_top"), ok),
+                         "after set": g.get("after_all"), "closed set %": pct(g.get("closed_all"), ok)})
+    if not rows:
+        return
+    r.heading("Out of sample: first half fitted, second half measured")
+    r.para("`smokenav diagnose-halves` fits the effects on a log's first half, then measures each mapper's gap "
+           "between the log's second half and its twin, before and with those effects simulated (not refitted). "
+           "Closed = 1 − |gap after| / |gap before|; target 70 %. A gap below run-to-run noise is not scored.")
+    df = pd.DataFrame(rows)
+    df.index = range(1, len(df) + 1)
+    r.table("diagnosis_halves", df, "out-of-sample gap closed on the second half")
 
 
 def _study_section(r: _Report, ok: pd.DataFrame, cpu: pd.DataFrame | None) -> None:

@@ -203,6 +203,42 @@ def test_odometry_noise_is_zero_mean_and_grows_with_distance() -> None:
     assert 0.4 * expected_sd < ends.std() < 2.0 * expected_sd
 
 
+def test_odometry_noise_is_the_wheels_not_the_paths_sideways_jitter() -> None:
+    """A twin replays a scan-matched path, whose poses jitter sideways by millimetres; the odometry noise drawn
+    on it must be what the model gives the wheels' arc. Drawn on the jittery increments' own bearing (a near-still
+    increment pointing anywhere), a1 rot1^2 would make the heading noise hundreds of times the model's."""
+    from smokenav.datasets.sim.effects import parse_effect
+    from smokenav.datasets.sim.simulate import _noisy_chain
+
+    n = 4000
+    t = np.arange(n) * 0.05
+    v, w = np.where((t // 5) % 2 == 0, 0.3, 0.0), np.where((t // 5) % 2 == 0, 0.1, 0.6)  # arcs, turns in place
+    th = np.concatenate(([0.0], np.cumsum(w[:-1] * 0.05)))
+    x = np.concatenate(([0.0], np.cumsum(v[:-1] * 0.05 * np.cos(th[:-1]))))
+    y = np.concatenate(([0.0], np.cumsum(v[:-1] * 0.05 * np.sin(th[:-1]))))
+    clean = np.column_stack((x, y, th))
+    rng = np.random.default_rng(1)
+    jitter = clean + np.column_stack((rng.normal(0, 0.003, (n, 2)), np.zeros(n)))
+    eff = (parse_effect("odom-random"),)
+
+    def heading_error_var(path: np.ndarray) -> float:
+        errs = []
+        for seed in range(8):
+            noisy = _noisy_chain(path, eff, {"odom-random": np.random.default_rng(seed)})
+            d_true = np.diff(np.unwrap(path[:, 2]))
+            d_noisy = np.diff(np.unwrap(noisy[:, 2]))
+            errs.append(d_noisy - d_true)
+        return float(np.var(np.concatenate(errs)))
+
+    # the model on the arc: per increment, a1 theta^2 / 2 + 2 a2 delta^2
+    e = eff[0]
+    step = np.hypot(*np.diff(clean[:, :2], axis=0).T)
+    turn = np.diff(clean[:, 2])
+    expected = float(np.mean(e.a1 * turn**2 / 2 + 2 * e.a2 * step**2))
+    assert heading_error_var(clean) == pytest.approx(expected, rel=0.1)
+    assert heading_error_var(jitter) == pytest.approx(expected, rel=0.1)
+
+
 def _sonar_world(angle_deg: float):
     """A single long wall; the robot faces it with its forward transducers at the given incidence."""
     b = WorldBuilder("wall")

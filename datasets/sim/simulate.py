@@ -229,7 +229,14 @@ def _integrate(t: NDArray[np.float64], ds: NDArray[np.float64], dth: NDArray[np.
 
 def _noisy_chain(odom: NDArray[np.float64], effects: tuple[Effect, ...], rngs: dict[str, np.random.Generator]
                  ) -> NDArray[np.float64]:
-    """Apply the random odometry model to each published increment and chain the results."""
+    """Apply the random odometry model to each published increment and chain the results.
+
+    The increment itself is decomposed exactly (rot1, trans, rot2; driving backwards keeps rot1 small), but the
+    noise is that of the wheels: the model of Thrun et al. (2005, Table 5.6) sees a differential drive's arc,
+    rot1 = rot2 = half the turn. A path with lateral motion (a twin replaying a scan-matched estimate, whose
+    poses jitter sideways by millimetres) would otherwise give a near-still increment a bearing anywhere in
+    (-pi/2, pi/2], and a1 rot1^2 a heading noise of tenths of a radian per increment that no odometer has
+    (AMCL avoids the same by zeroing rot1 below 1 cm of travel)."""
     d = se2_between(odom[:-1], odom[1:])
     trans = np.hypot(d[:, 0], d[:, 1])
     rot1 = np.where(trans > 1e-9, np.arctan2(d[:, 1], d[:, 0]), 0.0)
@@ -237,8 +244,11 @@ def _noisy_chain(odom: NDArray[np.float64], effects: tuple[Effect, ...], rngs: d
     rot1 = np.where(backwards, (rot1 + np.pi + np.pi) % (2 * np.pi) - np.pi, rot1)
     trans = np.where(backwards, -trans, trans)
     rot2 = (d[:, 2] - rot1 + np.pi) % (2 * np.pi) - np.pi
+    half = d[:, 2] / 2.0  # the arc's: what the wheels turned, however the path moved sideways
+    n1, nt, n2 = half, trans, half.copy()
     for e in effects:
-        rot1, trans, rot2 = e.odometry_noise(rot1, trans, rot2, rngs[e.NAME])
+        n1, nt, n2 = e.odometry_noise(n1, nt, n2, rngs[e.NAME])
+    rot1, trans, rot2 = rot1 + (n1 - half), nt, rot2 + (n2 - half)
     out = np.empty_like(odom)
     out[0] = odom[0]
     for i in range(d.shape[0]):

@@ -15,8 +15,8 @@ from typing import TextIO
 from smokenav import __version__
 from smokenav.core.errors import LogWarning, SmokenavError, UsageError
 
-from . import (bench_cmd, datasets_cmd, diagnose_cmd, filter_cmd, graph_cmd, log_cmd, plugins_cmd, run_cmd, score_cmd,
-               simulate_cmd, validate_cmd)
+from . import (bench_cmd, datasets_cmd, diagnose_cmd, filter_cmd, graph_cmd, halves_cmd, log_cmd, plugins_cmd, run_cmd,
+               score_cmd, simulate_cmd, validate_cmd)
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
@@ -39,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     graph_cmd.register(sub)
     diagnose_cmd.register(sub)
     validate_cmd.register(sub)
+    halves_cmd.register(sub)
     return parser
 
 
