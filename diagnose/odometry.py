@@ -6,8 +6,8 @@ or the scan-matched estimate): translation scale, and the heading error regresse
 distance, (dth_odo - dth_ref) = k dth_ref + c L. ``k`` is the wheelbase (rotation scale) error and ``c``
 the heading drift per metre that unequal wheel diameters give (Borenstein & Feng, "Measurement and
 correction of systematic odometry errors in mobile robots", 1996). What the fit leaves is the random
-error, given per square root of the distance and of the turn (its variance grows linearly with both, as
-in the odometry motion model of Thrun et al. 2005, section 5.4).
+error, translation and heading alike given per square root of the distance plus the turn (its variance grows
+linearly with both, as in the odometry motion model of Thrun et al. 2005, section 5.4).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ SEGMENT_RAD = math.pi / 4
 # what an ideal odometer interpolated at scan stamps still differs from its path by
 TOL_SCALE = 0.003
 TOL_DRIFT = 0.003  # rad/m
-TOL_SPREAD_T = 0.003  # m/sqrt(m)
+TOL_SPREAD_T = 0.003  # m/sqrt(m + rad)
 TOL_SPREAD_R = 0.003  # rad/sqrt(m + rad)
 
 
@@ -96,11 +96,12 @@ def odometry_statistics(ref_real: NDArray[np.float64], odo_real: NDArray[np.floa
     def spread(p: tuple[NDArray[np.float64], ...], idx: NDArray[np.int64], which: int) -> float:
         if which == 0:
             e = p[1][idx] - (1.0 + scale(p, idx)) * p[0][idx]
-            w = np.maximum(L[idx], 1e-3)
         else:
             k, c = heading_fit(p, idx)
             e = p[3][idx] - k * p[2][idx] - c * L[idx]
-            w = np.maximum(L[idx] + np.abs(p[2][idx]), 1e-3)
+        # both grow with travel and turn (a turn in place moves the wheels too): per metre of the one over a
+        # segment of nothing but the other would be a variance over zero
+        w = np.maximum(L[idx] + np.abs(p[2][idx]), 1e-3)
         return float(math.sqrt(np.mean(e * e / w)))
 
     n = len(segs)
@@ -110,7 +111,7 @@ def odometry_statistics(ref_real: NDArray[np.float64], odo_real: NDArray[np.floa
                 lambda i: (float(heading_fit(pr, i)[0]), float(heading_fit(pt, i)[0])), TOL_SCALE, seed),
         measure("odometry", "heading drift per metre", "rad/m", n,
                 lambda i: (float(heading_fit(pr, i)[1]), float(heading_fit(pt, i)[1])), TOL_DRIFT, seed),
-        measure("odometry", "translation noise", "m/sqrt(m)", n,
+        measure("odometry", "translation noise", "m/sqrt(m+rad)", n,
                 lambda i: (spread(pr, i, 0), spread(pt, i, 0)), TOL_SPREAD_T, seed),
         measure("odometry", "rotation noise", "rad/sqrt(m+rad)", n,
                 lambda i: (spread(pr, i, 1), spread(pt, i, 1)), TOL_SPREAD_R, seed),

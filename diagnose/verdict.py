@@ -7,7 +7,7 @@ import math
 from .compare import Statistic
 
 _SCALE = {"m": (1.0, "m"), "rad": (1.0, "rad"), "s": (1.0, "s"), "1": (100.0, "%"), "rad/m": (1.0, "rad/m"),
-          "m/sqrt(m)": (1.0, "m/√m"), "rad/sqrt(m+rad)": (1.0, "rad/√(m+rad)")}
+          "m/sqrt(m+rad)": (1.0, "m/√(m+rad)"), "rad/sqrt(m+rad)": (1.0, "rad/√(m+rad)")}
 
 
 def fmt(value: float, unit: str) -> str:

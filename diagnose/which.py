@@ -37,6 +37,7 @@ from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 from smokenav.datasets.sim.effects import Effect, parse_effect
 from smokenav.datasets.sim.gridworld import GridWorld
 from smokenav.datasets.sim.world import World
@@ -288,24 +289,23 @@ def _odom_random(w: Where, t: Statistic, r: Statistic) -> Candidate:
     """odom-random from the excess noise per square root of travel and turn (Thrun et al. 2005, Table 5.6 model).
 
     The simulator draws the model's noise on a differential drive's arc (rot1 = rot2 = half the increment's turn
-    theta, :func:`smokenav.datasets.sim.simulate._noisy_chain`), so an increment's heading variance is
-    a1 theta^2 / 2 + 2 a2 delta^2 and its translation variance a3 delta^2 + a4 theta^2 / 2. Summed over a
-    segment, that is 2 a2 delta per metre of straight travel plus a1 theta / 2 per radian turned (delta and
-    theta the twin's mean increments), and a3 delta per metre. With a4 = a3 and a1 = 4 a2 (the catalogue's
-    default ratios: two statistics pin down two numbers), the excess variance of the log over the twin gives
-    a3 and a2."""
-    o = w.odometry
-    assert o is not None
-    lengths, turns = o.seg_length, np.abs(o.seg_turn)
-    delta, turn_inc = _increments(w)
-    f_dist = float(lengths.sum() / max(lengths.sum() + turns.sum(), 1e-9))
+    theta, :func:`smokenav.datasets.sim.simulate._noisy_chain`), so an increment of length delta has heading
+    variance a1 theta^2 / 2 + 2 a2 delta^2 and translation variance a3 delta^2 + a4 theta^2 / 2. With a4 = a3 and
+    a1 = 4 a2 (the catalogue's default ratios: two statistics pin down two numbers), the variance per metre plus
+    radian of the twin's odometry is 2 a2 sum(delta^2 + theta^2) / sum(delta + |theta|) and
+    a3 sum(delta^2 + theta^2 / 2) / sum(delta + |theta|) over its increments (sums of squares, not mean
+    increments: the model's variance grows with an increment's square), and the excess variance of the log's
+    noise statistics over the twin's gives a2 and a3."""
+    delta, theta = _increments(w)
+    travel = max(float(delta.sum() + theta.sum()), 1e-9)
+    per_a2 = 2.0 * float((delta**2).sum() + (theta**2).sum()) / travel
+    per_a3 = float((delta**2).sum() + 0.5 * (theta**2).sum()) / travel
 
     def excess(st: Statistic, v: float) -> float:
         return max((st.twin + v) ** 2 - st.twin**2, 0.0) if math.isfinite(st.twin) else max(v, 0.0) ** 2
 
-    per_a2 = 2.0 * delta * f_dist + 2.0 * turn_inc * (1.0 - f_dist)  # a1 theta / 2 = 2 a2 theta
-    a3 = lambda v: excess(t, v) / max(delta, 1e-6)
-    a2 = lambda v: excess(r, v) / max(per_a2, 1e-6)
+    a3 = lambda v: excess(t, v) / max(per_a3, 1e-9)
+    a2 = lambda v: excess(r, v) / max(per_a2, 1e-9)
     ci = lambda st, f: (f(st.ci_low), f(st.ci_high)) if math.isfinite(st.ci_low) else (f(st.difference),) * 2
     lo3, hi3 = ci(t, a3)
     lo2, hi2 = ci(r, a2)
@@ -315,19 +315,15 @@ def _odom_random(w: Where, t: Statistic, r: Statistic) -> Candidate:
                      ("translation noise", "rotation noise"), (("a1", "a2", 4.0), ("a4", "a3", 1.0)))
 
 
-def _increments(w: Where) -> tuple[float, float]:
-    """The twin's mean odometry increment while moving (m) and while turning (rad)."""
+def _increments(w: Where) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The twin's odometry increments: lengths (m) and absolute turns (rad)."""
     from smokenav.datasets.sim.simulate import to_log
 
     odo = to_log(w.twin).odometry
-    if odo is None or len(odo.stamps_ns) < 3:
-        return 0.01, 0.01
+    if odo is None or len(odo.stamps_ns) < 3:  # no odometry to scale by: a 1 cm / 0.01 rad increment
+        return np.full(1, 0.01), np.full(1, 0.01)
     d = np.diff(odo.poses, axis=0)
-    step = np.hypot(d[:, 0], d[:, 1])
-    turn = np.abs(np.angle(np.exp(1j * d[:, 2])))
-    moving, turning = step > 1e-4, turn > 1e-4
-    return (float(step[moving].mean()) if moving.any() else 0.01,
-            float(turn[turning].mean()) if turning.any() else 0.01)
+    return np.hypot(d[:, 0], d[:, 1]), np.abs(np.angle(np.exp(1j * d[:, 2])))
 
 
 def _on_clock(cands: tuple[Candidate, ...]) -> bool:
