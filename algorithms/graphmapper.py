@@ -3,9 +3,10 @@ every scan (nodes, and odometry fill-in between them), and the map rendered from
 
 Parameter names and defaults are slam_karto's (open_karto's Mapper), in SI units; open_karto squares
 three of them internally (distance and angle variance penalties, coarse loop variance), which appear
-here already squared. Two defaults differ, both measured on the shared logs (README): beams are used
-to 20 m (open_karto: 12 m), and scans between nodes are matched against the node buffer for their
-pose (``fill_in=match``) instead of composed from odometry. The ``open-karto`` preset restores both.
+here already squared. Three defaults differ, measured on the shared logs and generated worlds (README): beams
+are used to 20 m (open_karto: 12 m), scans between nodes are matched against the node buffer for their pose
+(``fill_in=match``) instead of composed from odometry, and loop closures pass the loop gate
+(:mod:`.loopgate`). The ``open-karto`` preset restores all three.
 """
 
 from __future__ import annotations
@@ -72,6 +73,10 @@ class GraphMapperParams:
     minimum_angle_penalty: float = param(0.9, "floor of the angle penalty", minimum=0.0, maximum=1.0)
     minimum_distance_penalty: float = param(0.5, "floor of the distance penalty", minimum=0.0, maximum=1.0)
     use_scan_barycenter: bool = param(True, "measure distances between scan barycentres, not node positions")
+    loop_gate_chi2: float = param(16.27, "refuse a loop closure whose correction is beyond this Mahalanobis^2 of "
+                                  "what the scan chain and the odometry (its noise learned online) already say "
+                                  "of the relative pose (chi^2 with 3 degrees of freedom: 16.27 is its 0.999 "
+                                  "quantile; 0: off, as open_karto)", minimum=0.0)
     range_threshold: float = param(20.0, "beams longer than this are not used (open_karto's RangeThreshold, 12 m "
                                    "there)", "m", minimum=0.0)
     min_points: int = param(10, "scans with fewer usable points are not made nodes", minimum=1)
@@ -98,7 +103,7 @@ class GraphMapperParams:
                         self.loop_search_space_smear_deviation),
             Penalties(self.distance_variance_penalty, self.angle_variance_penalty, self.minimum_distance_penalty,
                       self.minimum_angle_penalty, self.coarse_search_angle_offset, self.coarse_angle_resolution,
-                      self.fine_search_angle_offset))
+                      self.fine_search_angle_offset), self.loop_gate_chi2)
 
 
 class GraphMapper:
@@ -122,6 +127,7 @@ class GraphMapper:
         self.estimate = Pose2D()
         self.online: list[tuple[int, float, float, float]] = []
         self.without_odometry = 0
+        self.since_known = True  # every frame since the last node had odometry
 
     def make_backend(self, params: Any) -> GraphBackend:
         raise NotImplementedError
@@ -131,6 +137,7 @@ class GraphMapper:
         blind = frame.odometry is None
         if blind:
             self.without_odometry += 1
+            self.since_known = False
         self.since = self.since.compose(delta)
         self.estimate = self.estimate.compose(delta)
         last = len(self.scans) - 1
@@ -155,10 +162,11 @@ class GraphMapper:
                     self._record(frame.stamp_ns)
                     return est
                 guess = est.as_array()
-        pose = self.front.add_scan(guess, b.hits)
+        pose = self.front.add_scan(guess, b.hits, self.since.as_array() if self.since_known and last >= 0 else None)
         self.scans.append(b)
         self.poses.key(frame.stamp_ns, len(self.scans) - 1)
         self.since = Pose2D()
+        self.since_known = True
         self.estimate = Pose2D.from_array(pose)
         self._record(frame.stamp_ns)
         return self.estimate
@@ -192,7 +200,8 @@ class GraphMapper:
         on = np.asarray(self.online, dtype=np.float64).reshape(-1, 4)
         online = Trajectory2D(on[:, 0].astype(np.int64), on[:, 1:], "map")
         info = {"nodes": len(g), "edges": len(g.edge_i), "loops_closed": self.front.loops_closed,
-                "loop_attempts": self.front.loop_attempts, "near_links": self.front.near_links,
+                "loop_attempts": self.front.loop_attempts, "loops_refused": self.front.gate.refused,
+                "near_links": self.front.near_links,
                 "optimizations": self.front.optimizations, "backend": self.front.backend.name,
                 "scans_without_odometry": self.without_odometry}
         return MapperOutput(grid.to_occupancy(), self.poses.trajectory(g.poses), len(g), info,

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .graph.model import PoseGraph, Residual
+from .loopgate import LoopGate
 from .scanmatch import CorrelativeMatcher, Match, Penalties, PreparedGrid, SearchSpace, facing_points_many
 
 
@@ -49,6 +50,7 @@ class FrontEndSettings:
     sequential: SearchSpace
     loop: SearchSpace
     penalties: Penalties
+    loop_gate_chi2: float = 0.0  # refuse closures beyond this Mahalanobis^2 from the chain's and odometry's witness (0: off)
 
 
 class GraphBackend(Protocol):
@@ -162,6 +164,7 @@ class GraphFrontEnd:
         self.running: list[int] = []
         self.loops_closed = 0
         self.loop_attempts = 0
+        self.gate = LoopGate(settings.loop_gate_chi2)
         self.near_links = 0
         self.optimizations = 0
         self._fill: PreparedGrid | None = None
@@ -246,14 +249,18 @@ class GraphFrontEnd:
         return chains
 
     # --- the pipeline -------------------------------------------------------------------------
-    def add_scan(self, guess: NDArray[np.float64], local: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Match, add and link one node (loop closure included); returns its pose."""
+    def add_scan(self, guess: NDArray[np.float64], local: NDArray[np.float64],
+                 odometry: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Match, add and link one node (loop closure included); returns its pose. ``odometry`` is the
+        odometric increment since the last node (None: not known), the loop gate's second witness."""
         g = self.graph
         if len(g) == 0:
             k = g.add_node(guess, local)
             self.running.append(k)
             return g.poses[k].copy()
         m = self._match(self.seq, local, guess, self.running, True, True)
+        prev = g.poses[len(g) - 1]
+        self.gate.add(_between(prev, m.pose), _rotate_cov(m.covariance, float(prev[2])), odometry)
         k = g.add_node(m.pose, local)
         self._link(k - 1, k, m.pose, m.covariance)
         means, covs = [m.pose], [m.covariance]
@@ -344,7 +351,7 @@ class GraphFrontEnd:
                     and coarse.covariance[0, 0] < self.s.loop_match_maximum_variance_coarse
                     and coarse.covariance[1, 1] < self.s.loop_match_maximum_variance_coarse):
                 fine = self._match(self.seq, local, coarse.pose, chain, False, True)
-                if fine.response >= self.s.loop_match_minimum_response_fine:
+                if fine.response >= self.s.loop_match_minimum_response_fine and self._compatible(chain, k, fine):
                     g.set_pose(k, fine.pose)
                     self._link_chain(chain, k, fine.pose, fine.covariance)
                     self.correct_poses()
@@ -353,6 +360,14 @@ class GraphFrontEnd:
                     region = self._loop_region(k)
             chain, start = self._loop_candidates(k, start, region)
         return closed
+
+    def _compatible(self, chain: list[int], k: int, fine: Match) -> bool:
+        """The loop gate (:mod:`.loopgate`): off at ``loop_gate_chi2`` 0."""
+        if self.s.loop_gate_chi2 <= 0.0:
+            return True
+        c = self._closest(chain, k)
+        pc = self.graph.poses[c]
+        return self.gate.test(c, k, _between(pc, fine.pose), _rotate_cov(fine.covariance, float(pc[2])))
 
     def correct_poses(self) -> None:
         """Run the back end over the whole graph and move every node."""

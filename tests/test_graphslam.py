@@ -206,3 +206,23 @@ def test_scans_between_nodes_follow_odometry_or_the_match(arena) -> None:
                 assert np.abs(t.poses[k, :2] - expect[:2]).max() <= tol
                 checked += 1
         assert checked > len(t) // 2
+
+
+@pytest.mark.parametrize("cls", [KartoMapper, LagoSlamMapper])
+def test_two_rooms_alike_are_not_folded_onto_each_other_with_perfect_odometry(cls) -> None:
+    """gen-repeated-rooms-1 (identical rooms side by side, the route driven twice, a 180 deg / 512-beam
+    laser, ideal odometry): a scan in one room matches the other room's chain one room-pitch off, and open_karto's
+    response and variance checks accept it (ATE 0.44 m with the gate off, against odometry's 0). The loop gate
+    refuses what neither the scan chain nor the odometry could have drifted by."""
+    from dataclasses import replace
+
+    from smokenav.algorithms.params import base_params
+    from smokenav.datasets.sim.sensors import LASER_MODELS, RobotSensors
+
+    sim = simulate_trial("gen-repeated-rooms-1", "twice", sensors=replace(RobotSensors(sonar=None),
+                                                                          laser=LASER_MODELS["180-512"]))
+    p = base_params(cls, None, cls.name)
+    assert p.loop_gate_chi2 > 0.0, "the gate is on by default"
+    r = run_mapper(to_log(sim), Stage(cls.name, cls, p), 0)
+    assert r.output.info["loops_refused"] >= 1
+    assert ate(r.output.trajectory, sim.truth).translation_m.rmse <= 0.02
