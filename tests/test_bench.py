@@ -45,6 +45,26 @@ def test_shipped_suites_load_and_expand() -> None:
     assert any("+odom-systematic" in r.dataset.log for r in runs["study"])
 
 
+def test_the_robustness_suite_spans_worlds_lasers_and_odometry_levels() -> None:
+    """The robustness issue's suite: at least 30 generated worlds of every kind, each at three odometry levels,
+    the four laser models, every mapper, and no world among the seeds the defaults were set on (below 100)."""
+    import re
+
+    runs = load_suite("robustness").runs()
+    logs = {r.dataset.log for r in runs}
+    worlds = {re.match(r"sim:(gen-[a-z-]+-(\d+)):", log).group(1) for log in logs}
+    assert len(worlds) >= 30
+    assert {w.rsplit("-", 1)[0] for w in worlds} == {f"gen-{k}" for k in ("office", "repeated-rooms", "corridor",
+                                                                          "loop", "clutter", "hall")}
+    assert min(int(w.rsplit("-", 1)[1]) for w in worlds) >= 100
+    assert {log.split("@")[1].split("+")[0] for log in logs} == {"180-512", "urg-240", "utm-270", "360"}
+    for w in worlds:
+        assert len({log for log in logs if log.startswith(f"sim:{w}:")}) == 3, w
+    assert {r.mapper.label for r in runs} == {"hector", "hector-odom", "coreslam", "gmapping", "karto", "lago",
+                                              "odometry"}
+    assert all(":twice:" in log for log in logs)
+
+
 @pytest.mark.parametrize("doc,needle", [
     ({"datasets": ["a"], "mappers": ["m"], "seed": [1]}, "unknown key 'seed'"),
     ({"datasets": ["a"], "mappers": [{"name": "m", "parms": {}}]}, "mappers[0]: unknown key 'parms'"),
