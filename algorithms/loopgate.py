@@ -26,23 +26,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from smokenav.core.geometry import se2_between, se2_compose
+
 # floors of the learned odometry noise per unit of motion (m + rad): what a scan match itself resolves
 MIN_VAR_T = 0.005**2  # m^2 per (m + rad)
 MIN_VAR_R = 0.002**2  # rad^2 per (m + rad)
 MIN_MOTION = 0.05  # m + rad: an increment's motion is floored so a still robot does not divide by zero
 MIN_SAMPLES = 10  # sequential edges with odometry before the odometry witnesses anything
 CHI2_TO_MEDIAN = 0.4549364  # median of chi^2 with one degree of freedom
-
-
-def _compose(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]])
-
-
-def _between(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    c, s = math.cos(a[2]), math.sin(a[2])
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, math.remainder(b[2] - a[2], 2.0 * math.pi)])
 
 
 def compound(increments: list[NDArray[np.float64]], covs: list[NDArray[np.float64]]
@@ -56,7 +47,7 @@ def compound(increments: list[NDArray[np.float64]], covs: list[NDArray[np.float6
         ja = np.array([[1.0, 0.0, -s * z[0] - c * z[1]], [0.0, 1.0, c * z[0] - s * z[1]], [0.0, 0.0, 1.0]])
         jb = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         cov = ja @ cov @ ja.T + jb @ q @ jb.T
-        t = _compose(t, z)
+        t = se2_compose(t, z)
     t[2] = math.remainder(t[2], 2.0 * math.pi)
     return t, cov
 
@@ -98,7 +89,7 @@ class LoopGate:
         n = len(self.z)
         if self._noise_at == n:
             return self._noise
-        rows = [(_between(o, z), _motion(o)) for z, o in zip(self.z[1:], self.odo[1:], strict=True) if o is not None]
+        rows = [(se2_between(o, z), _motion(o)) for z, o in zip(self.z[1:], self.odo[1:], strict=True) if o is not None]
         self._noise_at = n
         if len(rows) < MIN_SAMPLES:
             self._noise = None
@@ -125,7 +116,7 @@ class LoopGate:
         for o in odo:
             assert o is not None
             m = _motion(o)
-            incs.append(_compose(o, noise.bias * m))  # the systematic part taken out
+            incs.append(se2_compose(o, noise.bias * m))  # the systematic part taken out
             covs.append(np.diag([noise.var_t * m, noise.var_t * m, noise.var_r * m]))
         zo, oc = compound(incs, covs)
         d = zo - zs
