@@ -78,9 +78,10 @@ class GraphMapperParams:
                                   "what the scan chain and the odometry (its noise learned online) already say "
                                   "of the relative pose (chi^2 with 3 degrees of freedom: 16.27 is its 0.999 "
                                   "quantile; 0: off, as open_karto)", minimum=0.0)
-    degenerate_ratio: float = param(0.0, "a sequential match whose position variance is this many times longer "
-                                    "one way than across (a corridor) keeps the odometry's position along that "
-                                    "direction (0: off)", minimum=0.0)
+    weak_axis_fusion: bool = param(False, "along the direction a scan's surfaces constrain least (a corridor's), "
+                                   "take the variance-weighted mean of the match's and the odometry's position, "
+                                   "the match's variance from its surface normals and the odometry's learned "
+                                   "online")
     dcs_phi: float = param(7.81, "Dynamic Covariance Scaling of loop closures and near-chain links in the back end "
                            "(Agarwal et al. 2013): a closure of chi^2 above this has its information scaled by "
                            "(2 phi / (phi + chi^2))^2 (0: off, as open_karto)", minimum=0.0)
@@ -110,7 +111,7 @@ class GraphMapperParams:
                         self.loop_search_space_smear_deviation),
             Penalties(self.distance_variance_penalty, self.angle_variance_penalty, self.minimum_distance_penalty,
                       self.minimum_angle_penalty, self.coarse_search_angle_offset, self.coarse_angle_resolution,
-                      self.fine_search_angle_offset), self.loop_gate_chi2, self.degenerate_ratio)
+                      self.fine_search_angle_offset), self.loop_gate_chi2, self.weak_axis_fusion)
 
 
 class GraphMapper:
@@ -208,8 +209,12 @@ class GraphMapper:
         online = Trajectory2D(on[:, 0].astype(np.int64), on[:, 1:], "map")
         info = {"nodes": len(g), "edges": len(g.edge_i), "loops_closed": self.front.loops_closed,
                 "loop_attempts": self.front.loop_attempts, "loops_refused": self.front.gate.refused,
-                "near_links": self.front.near_links,
+                "near_links": self.front.near_links, "degenerate_scans": self.front.degenerate_scans,
                 "optimizations": self.front.optimizations, "backend": self.front.backend.name,
                 "scans_without_odometry": self.without_odometry}
+        noise = self.front.gate.noise()
+        if noise is not None:  # what the front end learned of the odometry (loop gate, weak-axis fusion)
+            info["odometry_noise"] = {"sigma_t_per_unit": math.sqrt(noise.var_t), "sigma_r_per_unit": math.sqrt(noise.var_r),
+                                      "bias_per_unit": [float(b) for b in noise.bias], "samples": noise.samples}
         return MapperOutput(grid.to_occupancy(), self.poses.trajectory(g.poses), len(g), info,
                             {"online": online})

@@ -25,8 +25,11 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from smokenav.core.geometry import se2_compose
+
 from .graph.model import PoseGraph, Residual
-from .loopgate import LoopGate
+from .degeneracy import degeneracy, weak_axis_variance
+from .loopgate import LoopGate, motion_units
 from .scanmatch import CorrelativeMatcher, Match, Penalties, PreparedGrid, SearchSpace, facing_points_many
 
 
@@ -51,7 +54,11 @@ class FrontEndSettings:
     loop: SearchSpace
     penalties: Penalties
     loop_gate_chi2: float = 0.0  # refuse closures beyond this Mahalanobis^2 from the chain's and odometry's witness (0: off)
-    degenerate_ratio: float = 0.0  # a sequential match whose position variance is this much longer one way keeps odometry's position along it (0: off)
+    weak_axis_fusion: bool = False  # fuse the match with the odometry along the scan's weak axis by their variances
+
+
+PRIOR_VAR_T = 0.05**2  # m^2 per unit of motion: the odometry's noise before it is learned (poor wheels: 5 %)
+MATCH_WEIGHT_KEPT = 0.5  # along the weak axis, a match at least as precise as the odometry is kept as it is
 
 
 class GraphBackend(Protocol):
@@ -172,6 +179,8 @@ class GraphFrontEnd:
         self.gate = LoopGate(settings.loop_gate_chi2)
         self.near_links = 0
         self.optimizations = 0
+        self.degenerate_checks = 0
+        self.degenerate_scans = 0  # scans whose position along their weak axis was the odometry's
         self._fill: PreparedGrid | None = None
         self._fill_key: tuple[int, int] | None = None
 
@@ -266,10 +275,14 @@ class GraphFrontEnd:
             self.running.append(k)
             return g.poses[k].copy()
         m = self._match(self.seq, local, guess, self.running, True, True)
-        if odometry is not None and self.s.degenerate_ratio > 0.0:
-            m = _odometry_along_degenerate(m, guess, self.s.degenerate_ratio)
         prev = g.poses[len(g) - 1]
-        self.gate.add(_between(prev, m.pose), _rotate_cov(m.covariance, float(prev[2])), odometry)
+        geometry = self._geometry(local)
+        # the gate learns the odometry's noise from the raw match: fused, it would learn its own prediction back
+        self.gate.add(_between(prev, m.pose), _rotate_cov(m.covariance, float(prev[2])), odometry, geometry)
+        weak = self._weak_axis(geometry, odometry) if odometry is not None else None
+        if weak is not None:
+            assert odometry is not None
+            m = _odometry_along(m, self._odometric(prev, odometry), *weak)
         k = g.add_node(m.pose, local)
         self._link(k - 1, k, m.pose, m.covariance)
         means, covs = [m.pose], [m.covariance]
@@ -278,8 +291,8 @@ class GraphFrontEnd:
             if len(chain) < self.s.loop_match_minimum_chain_size:
                 continue
             nm = self._match(self.seq, local, g.poses[k], chain, False, True)
-            if odometry is not None and self.s.degenerate_ratio > 0.0:
-                nm = _odometry_along_degenerate(nm, g.poses[k], self.s.degenerate_ratio)
+            if weak is not None:
+                nm = _odometry_along(nm, g.poses[k], *weak)
             if nm.response > self.s.link_match_minimum_response_fine - 1e-9:
                 means.append(nm.pose)
                 covs.append(nm.covariance)
@@ -309,9 +322,46 @@ class GraphFrontEnd:
             self._fill_key = key
         assert self._fill is not None
         m = self.seq.match(local, guess, None, True, True, prepared=self._fill)
-        if odometric and self.s.degenerate_ratio > 0.0:  # ``guess`` is the odometry's: see add_scan
-            m = _odometry_along_degenerate(m, guess, self.s.degenerate_ratio)
+        if odometric:  # ``guess`` is then the odometry's: see add_scan
+            last = g.poses[len(g) - 1]
+            inc = _between(last, guess)
+            weak = self._weak_axis(self._geometry(local), inc)
+            if weak is not None:
+                m = _odometry_along(m, self._odometric(last, inc), *weak)
         return m.pose
+
+    def _geometry(self, local: NDArray[np.float64]) -> tuple[NDArray[np.float64], float] | None:
+        """The scan's weak axis (base frame, :mod:`.degeneracy`) and the match's variance along it from the
+        scan's surfaces (floored by what the matcher resolves: its cell and its smear); None where the fusion
+        is off."""
+        if not self.s.weak_axis_fusion:
+            return None
+        d = degeneracy(local)
+        return d.weak_axis, weak_axis_variance(d, max(self.s.sequential.resolution,
+                                                      self.s.sequential.smear_deviation))
+
+    def _weak_axis(self, geometry: tuple[NDArray[np.float64], float] | None, odometry: NDArray[np.float64]
+                   ) -> tuple[NDArray[np.float64], float] | None:
+        """The weak axis and the weight of the match along it against the odometric increment ``odometry``, by
+        their variances (the odometry's learned online, ``PRIOR_VAR_T`` per unit of motion until it is); None
+        where the fusion is off or the match is at least as precise as the odometry along the axis."""
+        if geometry is None:
+            return None
+        noise = self.gate.noise()
+        axis, var_m = geometry
+        var_o = (noise.var_t if noise is not None else PRIOR_VAR_T) * motion_units(odometry)
+        w = var_o / (var_o + var_m)
+        if w > MATCH_WEIGHT_KEPT:
+            return None
+        self.degenerate_scans += 1
+        return axis, w
+
+    def _odometric(self, prev: NDArray[np.float64], odometry: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``prev`` ⊕ ``odometry`` with the odometry's learned systematic part taken out (if learned yet)."""
+        noise = self.gate.noise()
+        if noise is None:
+            return se2_compose(prev, odometry)
+        return se2_compose(prev, se2_compose(odometry, noise.bias * motion_units(odometry)))
 
     def _add_running(self, k: int) -> None:
         self.running.append(k)
@@ -392,18 +442,17 @@ class GraphFrontEnd:
         self.optimizations += 1
 
 
-def _odometry_along_degenerate(m: Match, guess: NDArray[np.float64], ratio: float) -> Match:
-    """The match with its position along a degenerate direction put back to the odometric guess: where the
-    positional covariance's major axis is ``ratio`` times its minor (a corridor, whose walls pin the match
-    across but not along), the response has no information along it, and a shift there is the matcher's bias
-    (more of the scan laid on walls already mapped), not the robot's motion."""
-    w, v = np.linalg.eigh(m.covariance[:2, :2])
-    if not w[1] > ratio * max(w[0], 1e-12):
-        return m
-    axis = v[:, 1]
-    d = m.pose[:2] - guess[:2]
+def _odometry_along(m: Match, odometric: NDArray[np.float64], weak_axis: NDArray[np.float64], weight: float
+                    ) -> Match:
+    """The match with its position along the scan's weak axis (base frame) moved to the odometric pose's but for
+    ``weight`` of the difference: the variance-weighted mean of the two there. Zhang, Kaess & Singh (2016) remap
+    a degenerate direction to the prior's solution; here the match keeps the share its information along the
+    axis earns it. Along a featureless corridor it earns none, and a shift there is the matcher's bias (more of
+    the scan laid on walls already mapped), not the robot's motion."""
+    c, s = math.cos(float(m.pose[2])), math.sin(float(m.pose[2]))
+    axis = np.array([c * weak_axis[0] - s * weak_axis[1], s * weak_axis[0] + c * weak_axis[1]])
     pose = m.pose.copy()
-    pose[:2] = m.pose[:2] - axis * float(axis @ d)
+    pose[:2] = m.pose[:2] - axis * ((1.0 - weight) * float(axis @ (m.pose[:2] - odometric[:2])))
     return Match(pose, m.covariance, m.response)
 
 

@@ -34,6 +34,17 @@ MIN_VAR_R = 0.002**2  # rad^2 per (m + rad)
 MIN_MOTION = 0.05  # m + rad: an increment's motion is floored so a still robot does not divide by zero
 MIN_SAMPLES = 10  # sequential edges with odometry before the odometry witnesses anything
 CHI2_TO_MEDIAN = 0.4549364  # median of chi^2 with one degree of freedom
+MIN_MATCH_VAR = 1e-8  # m^2 or rad^2: floor of a match's variance where it weights a residual
+MAX_WEAK_VAR = 1e6  # m^2: a weak axis without information weighs its component by this at most
+MAX_INFORMATIVE_VAR_T = 0.05**2  # m^2: a position component the match resolves worse than 5 cm teaches nothing
+
+
+def weighted_median(x: NDArray[np.float64], w: NDArray[np.float64]) -> float:
+    """The smallest value at which the cumulative weight reaches half the total (the median at equal weights,
+    its lower middle value for an even count)."""
+    order = np.argsort(x, kind="stable")
+    cum = np.cumsum(w[order])
+    return float(x[order][int(np.searchsorted(cum, 0.5 * cum[-1]))])
 
 
 def compound(increments: list[NDArray[np.float64]], covs: list[NDArray[np.float64]]
@@ -62,7 +73,8 @@ class OdometryNoise:
     samples: int
 
 
-def _motion(o: NDArray[np.float64]) -> float:
+def motion_units(o: NDArray[np.float64]) -> float:
+    """An increment's motion in m + rad, floored at MIN_MOTION: the unit its noise grows with."""
     return max(math.hypot(o[0], o[1]) + abs(o[2]), MIN_MOTION)
 
 
@@ -74,34 +86,66 @@ class LoopGate:
         self.z: list[NDArray[np.float64]] = [np.zeros(3)]  # per node k: scan-matched increment k-1 -> k
         self.cov: list[NDArray[np.float64]] = [np.zeros((3, 3))]  # its covariance, in node k-1's frame
         self.odo: list[NDArray[np.float64] | None] = [None]  # the odometric increment (None: not known)
+        self._rows_r: list[NDArray[np.float64]] = []  # per edge with odometry: residual odometry -> match
+        self._rows_m: list[float] = []  # its motion units
+        self._rows_v: list[NDArray[np.float64]] = []  # the match's variance per component
         self._noise: OdometryNoise | None = None
         self._noise_at = -1
         self.refused = 0
         self.tested: list[tuple[int, int, float, float]] = []  # (node, chain node, Mahalanobis^2, shift m)
 
-    def add(self, z: NDArray[np.float64], cov: NDArray[np.float64], odo: NDArray[np.float64] | None) -> None:
+    def add(self, z: NDArray[np.float64], cov: NDArray[np.float64], odo: NDArray[np.float64] | None,
+            weak: tuple[NDArray[np.float64], float] | None = None) -> None:
+        """One sequential edge: the scan-matched increment ``z`` and its covariance (both in the previous node's
+        frame), the odometric one, and optionally the scan's weak axis (its frame) and the match's variance
+        along it from the scan's geometry, which the residual's weights then also take in."""
         self.z.append(np.asarray(z, dtype=np.float64))
         self.cov.append(0.5 * (cov + cov.T))
         self.odo.append(None if odo is None else np.asarray(odo, dtype=np.float64))
+        extra = np.zeros(3)
+        if weak is not None:
+            axis, var = weak
+            extra[:2] = min(var, MAX_WEAK_VAR) * axis * axis
+        if odo is not None:  # the residual row the noise is learned from, kept as it comes (noise() is O(N))
+            self._rows_r.append(se2_between(odo, z))
+            self._rows_m.append(motion_units(odo))
+            self._rows_v.append(np.diag(self.cov[-1]) + extra)
 
     def noise(self) -> OdometryNoise | None:
-        """The odometry's error model from every sequential edge so far (None: too few with odometry)."""
+        """The odometry's error model from every sequential edge so far (None: too few with odometry).
+
+        Each component of a residual (odometry against match, per unit of motion) counts by the match's
+        precision in that component (its covariance's, plus the variance along the scan's weak axis where
+        given), and a position component the match does not resolve to ``MAX_INFORMATIVE_VAR_T`` not at all: a
+        match along a featureless corridor says nothing of the odometry's error there, and its drift is the
+        matcher's bias. Learned from such matches, that drift would pass for a wheel-scale error, and the
+        odometry for worse than it is."""
         n = len(self.z)
         if self._noise_at == n:
             return self._noise
-        rows = [(se2_between(o, z), _motion(o)) for z, o in zip(self.z[1:], self.odo[1:], strict=True) if o is not None]
         self._noise_at = n
-        if len(rows) < MIN_SAMPLES:
+        if len(self._rows_m) < MIN_SAMPLES:
             self._noise = None
             return None
-        r = np.array([x for x, _ in rows])
-        m = np.array([x for _, x in rows])
+        r = np.array(self._rows_r)
+        m = np.array(self._rows_m)
+        v = np.array(self._rows_v)
+        w = 1.0 / np.maximum(v, MIN_MATCH_VAR)  # (N, 3) precision per component
+        inf = v[:, :2] <= MAX_INFORMATIVE_VAR_T  # (N, 2) position components the match resolves
+        if inf.sum() < MIN_SAMPLES:
+            self._noise = None
+            return None
         rate = r / m[:, None]
-        bias = np.median(rate, axis=0)
+        bias = np.zeros(3)
+        for j in range(2):  # a component no match resolves keeps no systematic part
+            if inf[:, j].sum() >= MIN_SAMPLES:
+                bias[j] = weighted_median(rate[inf[:, j], j], w[inf[:, j], j])
+        bias[2] = weighted_median(rate[:, 2], w[:, 2])
         e = r - bias[None, :] * m[:, None]
-        var_t = float(np.median(np.concatenate((e[:, 0] ** 2 / m, e[:, 1] ** 2 / m)))) / CHI2_TO_MEDIAN
-        var_r = float(np.median(e[:, 2] ** 2 / m)) / CHI2_TO_MEDIAN
-        self._noise = OdometryNoise(max(var_t, MIN_VAR_T), max(var_r, MIN_VAR_R), bias, len(rows))
+        var_t = weighted_median(np.concatenate((e[inf[:, 0], 0] ** 2 / m[inf[:, 0]], e[inf[:, 1], 1] ** 2 / m[inf[:, 1]])),
+                                np.concatenate((w[inf[:, 0], 0], w[inf[:, 1], 1]))) / CHI2_TO_MEDIAN
+        var_r = weighted_median(e[:, 2] ** 2 / m, w[:, 2]) / CHI2_TO_MEDIAN
+        self._noise = OdometryNoise(max(var_t, MIN_VAR_T), max(var_r, MIN_VAR_R), bias, len(self._rows_m))
         return self._noise
 
     def witnesses(self, c: int, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -115,7 +159,7 @@ class LoopGate:
         incs, covs = [], []
         for o in odo:
             assert o is not None
-            m = _motion(o)
+            m = motion_units(o)
             incs.append(se2_compose(o, noise.bias * m))  # the systematic part taken out
             covs.append(np.diag([noise.var_t * m, noise.var_t * m, noise.var_r * m]))
         zo, oc = compound(incs, covs)

@@ -231,9 +231,10 @@ def test_two_rooms_alike_are_not_folded_onto_each_other_with_perfect_odometry(cl
 def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position() -> None:
     """gen-corridor-2 (walls without features, URG-04LX, wheel noise at the catalogue's defaults): karto's
     correlative match drifts along the corridor (more of the scan laid on walls already mapped as it shifts
-    back). With ``degenerate_ratio`` the along-corridor component of a match whose covariance is that elongated
-    is the odometry's, while the scans still fix heading and the cross-track position: far better than either
-    karto's default or the odometry alone."""
+    back). With ``weak_axis_fusion`` the position along the scan's weak axis (its surface normals all point
+    across the corridor) is the variance-weighted mean of the match's and the odometry's, and there the match
+    has no information; the scans still fix heading and the cross-track position: far better than either the
+    bare match or the odometry alone."""
     from dataclasses import replace
 
     from smokenav.algorithms.odometry import OdometryMapper
@@ -249,6 +250,6 @@ def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position() -
         return ate(run_mapper(log, Stage(cls.name, cls, p), 0).output.trajectory, sim.truth).translation_m.rmse
 
     odometry = err(OdometryMapper)
-    default = err(KartoMapper)
-    fallback = err(KartoMapper, degenerate_ratio=10.0)
+    default = err(KartoMapper, weak_axis_fusion=False)
+    fallback = err(KartoMapper, weak_axis_fusion=True)
     assert fallback < 0.25 * odometry and fallback < 0.25 * default, (fallback, odometry, default)

@@ -89,3 +89,24 @@ def test_too_few_odometry_samples_leave_the_scan_chain_as_the_only_witness() -> 
     rel, cov = gate.witnesses(0, 5)
     want, want_cov = compound(gate.z[1:], gate.cov[1:])
     assert np.allclose(rel, want) and np.allclose(cov, want_cov)
+
+
+def test_corridor_drift_of_the_matches_is_not_learned_as_odometry_error() -> None:
+    """Perfect odometry, and a corridor for 70 % of the way where the match's response is flat along x (its
+    variance 1 m² there) and slips 2 cm back each step. Each residual component counts by the match's precision
+    in it, so neither the bias nor the noise takes in the slip; unweighted, both would."""
+    rng = np.random.default_rng(3)
+    gate = LoopGate(16.27)
+    for i in range(200):
+        z = np.array([0.2, 0.0, 0.0])
+        corridor = i % 10 < 7
+        zs = z + np.array([-0.02 if corridor else 0.0, 0.0, 0.0]) + rng.normal(0.0, [0.002, 0.002, 0.001])
+        cov = np.diag([1.0 if corridor else 0.01**2, 0.01**2, 0.005**2])
+        gate.add(zs, cov, z)
+    noise = gate.noise()
+    assert noise is not None
+    assert abs(noise.bias[0]) < 0.01, noise.bias  # per metre; the slip alone is 0.1
+    assert math.sqrt(noise.var_t) < 0.02, noise.var_t
+
+    plain = np.median([(o - z)[0] / 0.2 for z, o in zip(gate.z[1:], gate.odo[1:], strict=True)])
+    assert plain > 0.05, "without the weights the slip would read as wheels 10 % short"

@@ -3,6 +3,7 @@
 * :mod:`.raytrace`: log-odds occupancy update by ray traversal;
 * :mod:`.lookup`: bilinear map lookup with gradient, Gauss-Newton scan-to-map alignment;
 * :mod:`.fields`: distance map and likelihood field;
+* :mod:`.normals`: neighbourhood moments of scan points, for surface normals;
 * :mod:`.gridmap`: a log-odds grid that grows as the robot explores, and a multi-resolution pyramid.
 """
 
@@ -30,7 +31,9 @@ def warmup() -> None:
     import numpy as np
 
     from .holes import draw_rays, pattern_search, rmhc_search, scan_score
+    from .normals import neighbourhood_moments
 
+    neighbourhood_moments(np.zeros(3), np.ones(3), np.ones(3), 1)
     lo = np.zeros((8, 8), dtype=np.float32)
     prob = np.full((8, 8), 0.5, dtype=np.float32)
     mark = np.zeros((8, 8), dtype=np.int32)

@@ -1,0 +1,84 @@
+"""Which way a scan cannot fix the robot's position: the degeneracy of scan matching.
+
+A scan fixes position only along the normals of the surfaces it sees. The translational information of
+point-to-surface matching is H = Σ nᵢnᵢᵀ over the scan's surface normals (Censi, "An accurate closed-form
+estimate of ICP's covariance", ICRA 2007); along the eigenvector of its smallest eigenvalue λ the match is
+only as good as λ points seen head-on make it. Zhang, Kaess & Singh ("On degeneracy of optimization-based
+state estimation problems", ICRA 2016) take the prior's solution along such a degenerate direction and the
+match's across it. Along a featureless corridor both walls' normals point across, λ is about 0, and a
+correlative match drifts there (its response favours laying the scan's far end on walls already mapped);
+one door frame or an end wall gives λ its points back.
+
+The normals come from the scan alone: each point's neighbours along the scan (beam order) within
+``NEIGHBOUR_RADIUS``, fitted by a line; points whose neighbourhood is not line-like (corners, clutter) give
+none. O(N) per scan (a numba kernel).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .kernels.normals import neighbourhood_moments
+
+HALF_WINDOW = 12  # neighbours each side along the scan at most
+NEIGHBOUR_RADIUS = 0.2  # m: the neighbourhood, wide against range noise; farther points belong to another surface
+SPACINGS = 5.0  # or this many beam spacings at the point's range, if wider
+MIN_NEIGHBOURS = 5  # the point and at least four neighbours
+MAX_THICKNESS = 0.2  # a line-like neighbourhood: minor/major spread ratio (σ) at most this
+
+
+@dataclass(frozen=True, slots=True)
+class Degeneracy:
+    """The scan's translational information Σ nnᵀ, in points seen head-on."""
+
+    weak_axis: NDArray[np.float64]  # (2,) unit vector, base frame: the least constrained direction
+    weak_points: float  # information along it (the smallest eigenvalue of Σ nnᵀ)
+    strong_points: float  # across it (the largest)
+    normals: int  # points with a normal
+    noise: float  # m: median spread of the points across their fitted lines, the range noise seen (0: none)
+
+
+def surface_normals(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(M, 2) unit normals of the line-like neighbourhoods of scan points given in beam order, and (M,) the
+    spread (σ, m) of each neighbourhood across its line."""
+    n = points.shape[0]
+    if n < MIN_NEIGHBOURS:
+        return np.zeros((0, 2)), np.zeros(0)
+    x, y = points[:, 0], points[:, 1]
+    # the neighbourhood grows with the spacing of the beams at the point's range, so a coarse laser's far walls
+    # still get normals (the angular step is the median between consecutive points, seen from the base frame)
+    step = float(np.median(np.abs(np.diff(np.arctan2(y, x))))) if n > 1 else 0.0
+    radius = np.maximum(NEIGHBOUR_RADIUS, SPACINGS * np.hypot(x, y) * step)
+    mom = neighbourhood_moments(np.ascontiguousarray(x), np.ascontiguousarray(y), radius, HALF_WINDOW)
+    cnt, sx, sy, sxx, sxy, syy = (mom[:, i] for i in range(6))
+    ok = cnt >= MIN_NEIGHBOURS
+    c = cnt[ok]
+    mx, my = sx[ok] / c, sy[ok] / c
+    cxx, cxy, cyy = sxx[ok] / c - mx * mx, sxy[ok] / c - mx * my, syy[ok] / c - my * my
+    half_diff = 0.5 * (cxx - cyy)
+    root = np.sqrt(half_diff * half_diff + cxy * cxy)
+    mean = 0.5 * (cxx + cyy)
+    major, minor = mean + root, np.maximum(mean - root, 0.0)
+    line = (major > 0.0) & (minor <= MAX_THICKNESS * MAX_THICKNESS * major)
+    theta = 0.5 * np.arctan2(2.0 * cxy[line], 2.0 * half_diff[line]) + 0.5 * math.pi  # normal ⟂ the major axis
+    return np.column_stack((np.cos(theta), np.sin(theta))), np.sqrt(minor[line])
+
+
+def degeneracy(points: NDArray[np.float64]) -> Degeneracy:
+    """The scan's translational information and its weakest direction (points in beam order, any frame)."""
+    nrm, spread = surface_normals(points)
+    h = nrm.T @ nrm if nrm.shape[0] else np.zeros((2, 2))
+    w, v = np.linalg.eigh(h)
+    noise = float(np.median(spread)) if spread.size else 0.0
+    return Degeneracy(v[:, 0].copy(), float(max(w[0], 0.0)), float(w[1]), int(nrm.shape[0]), noise)
+
+
+def weak_axis_variance(d: Degeneracy, floor: float) -> float:
+    """Variance (m²) of a match's position along the weak axis: the point noise (at least ``floor``, what the
+    matcher resolves) over the information there, ``weak_points`` head-on points (Censi 2007, to first order)."""
+    sigma = max(d.noise, floor)
+    return sigma * sigma / max(d.weak_points, 1e-12)

@@ -1,0 +1,109 @@
+"""Scan degeneracy (algorithms/degeneracy.py): which way a scan cannot fix position."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from smokenav.algorithms.degeneracy import degeneracy
+
+Segment = tuple[float, float, float, float]
+
+
+def _scan(walls: list[Segment], fov: float, beams: int, max_range: float, noise: float = 0.0, seed: int = 0
+          ) -> np.ndarray:
+    """Points (beam order) of a laser at the origin facing +x against line segments."""
+    rng = np.random.default_rng(seed)
+    pts = []
+    for a in np.linspace(-0.5 * fov, 0.5 * fov, beams):
+        d = np.array([math.cos(a), math.sin(a)])
+        best = math.inf
+        for x0, y0, x1, y1 in walls:
+            e = np.array([x1 - x0, y1 - y0])
+            den = d[0] * (-e[1]) + d[1] * e[0]
+            if abs(den) < 1e-12:
+                continue
+            # origin + t d = p0 + u e
+            t = (x0 * (-e[1]) + y0 * e[0]) / den
+            u = (d[0] * y0 - d[1] * x0) / den
+            if t > 0.0 and 0.0 <= u <= 1.0:
+                best = min(best, t)
+        if best < max_range:
+            r = best + (rng.normal(0.0, noise) if noise > 0 else 0.0)
+            pts.append(r * d)
+    return np.array(pts).reshape(-1, 2)
+
+
+CORRIDOR: list[Segment] = [(-40.0, 1.0, 40.0, 1.0), (-40.0, -1.0, 40.0, -1.0)]
+END_WALL: Segment = (3.0, -1.0, 3.0, 1.0)
+ROOM: list[Segment] = [(-3.0, -2.0, 4.0, -2.0), (4.0, -2.0, 4.0, 2.5), (4.0, 2.5, -3.0, 2.5), (-3.0, 2.5, -3.0, -2.0)]
+
+
+@pytest.mark.parametrize(("fov", "beams", "max_range", "noise"), [
+    (math.radians(240), 682, 5.6, 0.0),  # URG-04LX
+    (math.radians(270), 1081, 30.0, 0.01),  # UTM-30LX, 1 cm range noise
+    (math.radians(180), 181, 30.0, 0.02),  # a SICK LMS at 1 degree, 2 cm noise
+    (2.0 * math.pi, 720, 30.0, 0.01),  # 360 degrees
+])
+def test_a_featureless_corridor_is_degenerate_along_its_walls(fov: float, beams: int, max_range: float,
+                                                              noise: float) -> None:
+    d = degeneracy(_scan(CORRIDOR, fov, beams, max_range, noise))
+    assert d.weak_points < 2.0, d
+    assert d.strong_points > 50.0, d
+    assert abs(d.weak_axis[0]) > 0.99, "the weak axis runs along the corridor"
+
+
+@pytest.mark.parametrize(("fov", "beams", "noise"), [(math.radians(240), 682, 0.0), (math.radians(180), 181, 0.02)])
+def test_an_end_wall_gives_the_corridor_its_information_back(fov: float, beams: int, noise: float) -> None:
+    d = degeneracy(_scan([*CORRIDOR, END_WALL], fov, beams, 30.0, noise))
+    assert d.weak_points > 10.0, d
+
+
+@pytest.mark.parametrize("beams", [181, 1081])
+def test_a_room_is_constrained_every_way(beams: int) -> None:
+    d = degeneracy(_scan(ROOM, math.radians(270), beams, 30.0, 0.01))
+    assert d.weak_points > 0.1 * d.strong_points, d
+
+
+def test_the_weak_axis_turns_with_the_scan_and_its_information_does_not() -> None:
+    pts = _scan(CORRIDOR, math.radians(270), 1081, 30.0, 0.01)
+    a = 0.7
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    d0, d1 = degeneracy(pts), degeneracy(pts @ rot.T)
+    assert d1.weak_points == pytest.approx(d0.weak_points, rel=0.05, abs=0.05)
+    assert d1.strong_points == pytest.approx(d0.strong_points, rel=1e-6)
+    assert abs(float(d1.weak_axis @ (rot @ d0.weak_axis))) > 0.999
+
+
+def test_too_few_points_give_no_information() -> None:
+    d = degeneracy(np.array([[1.0, 0.0], [1.0, 0.1]]))
+    assert d.normals == 0 and d.weak_points == 0.0 and d.strong_points == 0.0
+
+
+@pytest.mark.parametrize("sigma", [0.005, 0.02])
+def test_the_range_noise_is_read_from_the_spread_across_the_lines(sigma: float) -> None:
+    d = degeneracy(_scan(ROOM, math.radians(270), 1081, 30.0, sigma))
+    assert 0.6 * sigma < d.noise < 1.2 * sigma, d.noise
+    assert degeneracy(_scan(ROOM, math.radians(270), 1081, 30.0)).noise < 1e-6
+
+
+def _moments_reference(x: np.ndarray, y: np.ndarray, radius: np.ndarray, half_window: int) -> np.ndarray:
+    out = np.zeros((x.size, 6))
+    for i in range(x.size):
+        for j in range(max(0, i - half_window), min(x.size, i + half_window + 1)):
+            dx, dy = x[j] - x[i], y[j] - y[i]
+            if math.hypot(dx, dy) <= radius[i]:
+                out[i] += [1.0, dx, dy, dx * dx, dx * dy, dy * dy]
+    return out
+
+
+def test_the_moments_kernel_matches_a_slow_reference() -> None:
+    from smokenav.algorithms.kernels.normals import neighbourhood_moments
+
+    rng = np.random.default_rng(5)
+    pts = _scan(ROOM, math.radians(270), 300, 30.0, 0.01)
+    pts[::17] += rng.normal(0.0, 0.5, (pts[::17].shape[0], 2))  # outliers off the walls
+    radius = rng.uniform(0.05, 0.4, pts.shape[0])
+    got = neighbourhood_moments(pts[:, 0].copy(), pts[:, 1].copy(), radius, 4)
+    np.testing.assert_allclose(got, _moments_reference(pts[:, 0], pts[:, 1], radius, 4), atol=1e-12)
