@@ -179,7 +179,6 @@ class GraphFrontEnd:
         self.gate = LoopGate(settings.loop_gate_chi2)
         self.near_links = 0
         self.optimizations = 0
-        self.degenerate_checks = 0
         self.degenerate_scans = 0  # scans whose position along their weak axis was the odometry's
         self._fill: PreparedGrid | None = None
         self._fill_key: tuple[int, int] | None = None
