@@ -82,6 +82,15 @@ class GraphMapperParams:
                                    "take the variance-weighted mean of the match's and the odometry's position, "
                                    "the match's variance from its surface normals and the odometry's learned "
                                    "online")
+    ignore_unseen: bool = param(False, "points of a scan that no scan it is matched against observed (beyond their "
+                                "range, in their no-return gaps, outside their field of view) do not vote in the "
+                                "match: they would pull it towards wherever they land on mapped surfaces, and in "
+                                "a featureless corridor always backwards")
+    surface_incidence: float = param(0.0, "reference scans are their surfaces, not bare hits: adjacent hits of one "
+                                     "surface seen down to this incidence (the adaptive breakpoint distance of "
+                                     "Borges & Aldon 2004) are joined, so a wall seen at a grazing angle is as "
+                                     "continuous in the correlation grid as one seen head-on (0: bare hits, as "
+                                     "open_karto)", "rad", minimum=0.0, maximum=1.5)
     dcs_phi: float = param(7.81, "Dynamic Covariance Scaling of loop closures and near-chain links in the back end "
                            "(Agarwal et al. 2013): a closure of chi^2 above this has its information scaled by "
                            "(2 phi / (phi + chi^2))^2 (0: off, as open_karto)", minimum=0.0)
@@ -111,7 +120,8 @@ class GraphMapperParams:
                         self.loop_search_space_smear_deviation),
             Penalties(self.distance_variance_penalty, self.angle_variance_penalty, self.minimum_distance_penalty,
                       self.minimum_angle_penalty, self.coarse_search_angle_offset, self.coarse_angle_resolution,
-                      self.fine_search_angle_offset), self.loop_gate_chi2, self.weak_axis_fusion)
+                      self.fine_search_angle_offset), self.loop_gate_chi2, self.weak_axis_fusion,
+            self.ignore_unseen, self.surface_incidence)
 
 
 class GraphMapper:
@@ -126,7 +136,8 @@ class GraphMapper:
         validate(params, self.name)
         self.p = params
         self.sensor = sensor
-        self.front = GraphFrontEnd(params.front_end(), self.make_backend(params))
+        self.front = GraphFrontEnd(params.front_end(), self.make_backend(params),
+                                   (sensor.laser_mount.x, sensor.laser_mount.y))
         self.beams = BeamProjector(sensor.laser_mount, 0.0, params.range_threshold, 0.0)
         self.odom = OdometryDelta()
         self.poses = ScanPoses()

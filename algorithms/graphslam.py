@@ -29,6 +29,8 @@ from smokenav.core.geometry import se2_compose
 
 from .graph.model import PoseGraph, Residual
 from .degeneracy import degeneracy, weak_axis_variance
+from .kernels.coverage import seen_points
+from .kernels.surfaces import join_surfaces
 from .loopgate import LoopGate, motion_units
 from .scanmatch import CorrelativeMatcher, Match, Penalties, PreparedGrid, SearchSpace, facing_points_many
 
@@ -55,6 +57,8 @@ class FrontEndSettings:
     penalties: Penalties
     loop_gate_chi2: float = 0.0  # refuse closures beyond this Mahalanobis^2 from the chain's and odometry's witness (0: off)
     weak_axis_fusion: bool = False  # fuse the match with the odometry along the scan's weak axis by their variances
+    ignore_unseen: bool = False  # points of a scan that no reference scan observed do not vote in its match
+    surface_incidence: float = 0.0  # rad: reference hits are joined into surfaces seen down to this incidence (0: off)
 
 
 PRIOR_VAR_T = 0.05**2  # m^2 per unit of motion: the odometry's noise before it is learned (poor wheels: 5 %)
@@ -82,13 +86,39 @@ def _between(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float
     return np.array([c * dx + s * dy, -s * dx + c * dy, math.remainder(b[2] - a[2], 2.0 * math.pi)])
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class ScanView:
+    """A scan's hits seen from its sensor: bearings (sorted, base-frame orientation) and ranges, and the largest
+    bearing step that is still one beam (1.5 of its median step; wider is a gap without returns)."""
+
+    bearings: NDArray[np.float64]
+    ranges: NDArray[np.float64]
+    max_gap: float
+
+    @staticmethod
+    def of(local: NDArray[np.float64], origin: NDArray[np.float64]) -> ScanView:
+        q = np.asarray(local, dtype=np.float64).reshape(-1, 2) - origin
+        b = np.arctan2(q[:, 1], q[:, 0])
+        order = np.argsort(b, kind="stable")
+        b = np.ascontiguousarray(b[order])
+        steps = np.diff(b)
+        steps = steps[steps > 1e-9]
+        gap = 1.5 * float(np.median(steps)) if steps.size else 0.0
+        return ScanView(b, np.ascontiguousarray(np.hypot(q[order, 0], q[order, 1])), gap)
+
+
 class ScanGraph:
     """Nodes (pose, base-frame scan points) and edges (relative pose, information)."""
 
-    def __init__(self) -> None:
+    def __init__(self, surface_incidence: float = 0.0, surface_noise: float = 0.0, surface_spacing: float = 0.0
+                 ) -> None:
+        self.surface = (surface_incidence, surface_noise, surface_spacing)  # :mod:`.kernels.surfaces`; 0: off
         self.poses = np.zeros((0, 3))
         self.local: list[NDArray[np.float64]] = []
+        self.refs: list[NDArray[np.float64]] = []  # the points each scan contributes to correlation grids
         self.bary: list[NDArray[np.float64]] = []  # barycentre of each scan, base frame
+        self.views: list[ScanView] = []  # what each scan observed, for :mod:`.kernels.coverage`
+        self.sensor_origin = np.zeros(2)  # the laser's position in the base frame
         self.adj: list[list[int]] = []
         self.edge_i: list[int] = []
         self.edge_j: list[int] = []
@@ -106,6 +136,12 @@ class ScanGraph:
         self.poses = np.vstack((self.poses, np.asarray(pose, dtype=np.float64)[None, :]))
         self.local.append(np.ascontiguousarray(local, dtype=np.float64))
         self.bary.append(local.mean(axis=0) if local.shape[0] else np.zeros(2))
+        view = ScanView.of(local, self.sensor_origin)
+        self.views.append(view)
+        incidence, noise, spacing = self.surface
+        self.refs.append(self.local[-1] if incidence <= 0.0 else join_surfaces(
+            self.local[-1], float(self.sensor_origin[0]), float(self.sensor_origin[1]), view.max_gap, incidence,
+            noise, spacing))
         self.adj.append([])
         self._ref = np.vstack((self._ref, self._ref_of(len(self) - 1)[None, :]))
         return len(self) - 1
@@ -135,7 +171,7 @@ class ScanGraph:
         if w is None:
             p = self.poses[k]
             c, s = math.cos(p[2]), math.sin(p[2])
-            loc = self.local[k]
+            loc = self.refs[k]
             w = np.empty_like(loc)
             w[:, 0] = p[0] + c * loc[:, 0] - s * loc[:, 1]
             w[:, 1] = p[1] + s * loc[:, 0] + c * loc[:, 1]
@@ -167,10 +203,13 @@ class ScanGraph:
 class GraphFrontEnd:
     """open_karto's Mapper::Process for one laser, with a pluggable back end."""
 
-    def __init__(self, settings: FrontEndSettings, backend: GraphBackend) -> None:
+    def __init__(self, settings: FrontEndSettings, backend: GraphBackend,
+                 sensor_origin: tuple[float, float] = (0.0, 0.0)) -> None:
         self.s = settings
         self.backend = backend
-        self.graph = ScanGraph()
+        self.graph = ScanGraph(settings.surface_incidence, settings.sequential.smear_deviation,
+                               max(0.5 * settings.sequential.smear_deviation, settings.sequential.resolution))
+        self.graph.sensor_origin = np.asarray(sensor_origin, dtype=np.float64)
         self.seq = CorrelativeMatcher(settings.sequential, settings.penalties)
         self.loop = CorrelativeMatcher(settings.loop, settings.penalties)
         self.running: list[int] = []
@@ -191,8 +230,35 @@ class GraphFrontEnd:
         return facing_points_many(parts, view)
 
     def _match(self, matcher: CorrelativeMatcher, local: NDArray[np.float64], guess: NDArray[np.float64],
-               nodes: list[int], penalize: bool, refine: bool) -> Match:
-        return matcher.match(local, guess, self._refs(nodes, guess[:2]), penalize, refine)
+               nodes: list[int], penalize: bool, refine: bool, loop: bool = False) -> Match:
+        # a loop candidate's guess may be metres off: what its chain saw is judged only near the pose
+        seen = None if loop else self._seen(local, guess, nodes)
+        if seen is None:
+            return matcher.match(local, guess, self._refs(nodes, guess[:2]), penalize, refine)
+        return matcher.match(local[seen], guess, self._refs(nodes, guess[:2]), penalize, refine,
+                             total_points=local.shape[0])
+
+    def _seen(self, local: NDArray[np.float64], guess: NDArray[np.float64], nodes: list[int]
+              ) -> NDArray[np.bool_] | None:
+        """Which of the points ``local`` (base frame) at ``guess`` the scans of ``nodes`` observed
+        (:mod:`.kernels.coverage`); None where every point votes (``ignore_unseen`` off)."""
+        if not self.s.ignore_unseen or not nodes or local.shape[0] == 0:
+            return None
+        g = self.graph
+        views = [g.views[k] for k in nodes]
+        starts = np.zeros(len(views) + 1, dtype=np.int64)
+        np.cumsum([v.bearings.shape[0] for v in views], out=starts[1:])
+        poses = g.poses[nodes]
+        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        o = g.sensor_origin
+        sensors = np.column_stack((poses[:, 0] + c * o[0] - s * o[1], poses[:, 1] + s * o[0] + c * o[1], poses[:, 2]))
+        cg, sg = math.cos(guess[2]), math.sin(guess[2])
+        world = np.column_stack((guess[0] + cg * local[:, 0] - sg * local[:, 1],
+                                 guess[1] + sg * local[:, 0] + cg * local[:, 1]))
+        depth = 0.5 * self.s.sequential.dimension + 2.0 * self.s.sequential.smear_deviation
+        return seen_points(world, sensors, np.concatenate([v.bearings for v in views]),
+                           np.concatenate([v.ranges for v in views]), starts,
+                           np.array([v.max_gap for v in views]), depth)
 
     def _link(self, i: int, j: int, mean: NDArray[np.float64], cov: NDArray[np.float64], robust: bool = False
               ) -> None:
@@ -320,7 +386,12 @@ class GraphFrontEnd:
             self._fill = self.seq.prepare(g.local[last], g.poses[last], self._refs(self.running, g.poses[last, :2]))
             self._fill_key = key
         assert self._fill is not None
-        m = self.seq.match(local, guess, None, True, True, prepared=self._fill)
+        seen = self._seen(local, guess, self.running)
+        if seen is None:
+            m = self.seq.match(local, guess, None, True, True, prepared=self._fill)
+        else:
+            m = self.seq.match(local[seen], guess, None, True, True, prepared=self._fill,
+                               total_points=local.shape[0])
         if odometric:  # ``guess`` is then the odometry's: see add_scan
             last = g.poses[len(g) - 1]
             inc = _between(last, guess)
@@ -410,11 +481,11 @@ class GraphFrontEnd:
         while chain:
             self.loop_attempts += 1
             local = g.local[k]
-            coarse = self._match(self.loop, local, g.poses[k], chain, False, False)
+            coarse = self._match(self.loop, local, g.poses[k], chain, False, False, loop=True)
             if (coarse.response > self.s.loop_match_minimum_response_coarse
                     and coarse.covariance[0, 0] < self.s.loop_match_maximum_variance_coarse
                     and coarse.covariance[1, 1] < self.s.loop_match_maximum_variance_coarse):
-                fine = self._match(self.seq, local, coarse.pose, chain, False, True)
+                fine = self._match(self.seq, local, coarse.pose, chain, False, True, loop=True)
                 if fine.response >= self.s.loop_match_minimum_response_fine and self._compatible(chain, k, fine):
                     g.set_pose(k, fine.pose)
                     self._link_chain(chain, k, fine.pose, fine.covariance, True)

@@ -109,9 +109,11 @@ class CorrelativeMatcher:
         return -p.coarse_angle_offset + p.coarse_angle_resolution * np.arange(na)
 
     def match(self, local: NDArray[np.float64], guess: NDArray[np.float64], ref: NDArray[np.float64] | None,
-              penalize: bool = True, refine: bool = True, prepared: PreparedGrid | None = None) -> Match:
+              penalize: bool = True, refine: bool = True, prepared: PreparedGrid | None = None,
+              total_points: int = 0) -> Match:
         """Best pose of the points ``local`` (sensor frame, (N, 2)) near ``guess`` against ``ref`` (map frame),
-        or against a ``prepared`` grid."""
+        or against a ``prepared`` grid. ``total_points`` (if more than N) is the size of the scan that ``local``
+        was taken from: the response stays the mean over the whole scan, the points left out scoring nothing."""
         guess = np.asarray(guess, dtype=np.float64)
         no_ref = prepared.empty if prepared is not None else (ref is None or ref.shape[0] == 0)
         if local.shape[0] == 0 or no_ref:
@@ -135,6 +137,9 @@ class CorrelativeMatcher:
         else:
             resp = correlate(grid, ox, oy, res, local, guess[0], guess[1], guess[2], n_half, 2, angles, penalize,
                              p.distance_variance, p.angle_variance, p.minimum_distance, p.minimum_angle)
+        scale = local.shape[0] / total_points if total_points > local.shape[0] else 1.0
+        if scale != 1.0:
+            resp *= scale
         best, mean = self._best(resp, guess, 2 * res, angles, n_half)
         cov = self._positional_covariance(resp.max(axis=0), best, mean, guess, 2 * res, n_half)
         if refine:
@@ -143,6 +148,8 @@ class CorrelativeMatcher:
             centre = mean
             fr = correlate(grid, ox, oy, res, local, centre[0], centre[1], centre[2], 1, 1, fine_angles, penalize,
                            p.distance_variance, p.angle_variance, p.minimum_distance, p.minimum_angle)
+            if scale != 1.0:
+                fr *= scale
             best, mean = self._best(fr, centre, res, fine_angles, 1)
             cov[2, 2] = self._angular_variance(fr, best, mean, centre, fine_angles, res)
         return Match(mean, cov, min(best, 1.0))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 from smokenav.core.log import Log, LogOptions
@@ -84,9 +85,39 @@ def simulated_log(spec: str, cache: Path) -> Path:
     tag = f"_fx{len(effects)}" if effects else ""
     lz = f"_{laser_name}" if laser_name else ""
     out = cache / "sim" / f"{world}_{trial}_s{seed}{lz}{tag}_{code}.bag"
-    if not out.exists():
-        sim_mod.write_simulation(sim_mod.simulate_trial(world, trial, effects, seed=seed, sensors=sensors), out)
+    if not _complete(out):
+        _publish(out, lambda target: sim_mod.write_simulation(
+            sim_mod.simulate_trial(world, trial, effects, seed=seed, sensors=sensors), target))
     return out
+
+
+def _complete(bag: Path) -> bool:
+    m, t = simulation_truth(bag)
+    return bag.is_file() and m.is_file() and t.is_file()
+
+
+def _publish(out: Path, write: Callable[[Path], object]) -> None:
+    """Simulate into a private folder beside ``out`` and move the files into place, the bag last: a bag in the
+    cache means its map and truth are complete, and an interrupted simulation leaves no bag. A lock per log
+    makes concurrent callers (bench workers, parallel tests) simulate it once, the others waiting for it."""
+    import fcntl
+    import shutil
+    import tempfile
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out.with_name(f".{out.name}.lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if _complete(out):
+            return
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.stem}.", dir=out.parent))
+        try:
+            write(tmp / out.name)
+            for f in sorted(tmp.iterdir()):
+                if f.name != out.name:
+                    f.replace(out.parent / f.name)
+            (tmp / out.name).replace(out)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def simulation_truth(bag: Path) -> tuple[Path, Path]:

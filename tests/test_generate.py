@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from smokenav.datasets import open_log
@@ -93,3 +95,32 @@ def test_laser_models_have_their_geometry(name: str) -> None:
     assert g.beams == beams
     assert np.degrees(fov) == pytest.approx(deg, abs=1.0)  # the URG-04LX spans 681 steps of 0.3516 deg
     assert g.time_increment * g.beams <= g.scan_time + 1e-12  # the sweep fits in the scan period
+
+
+def _simulate_in(cache: str) -> str:
+    from pathlib import Path
+
+    return str(simulated_log("sim:gen-corridor-1:tour@180-512", Path(cache)))
+
+
+def test_concurrent_callers_simulate_a_log_once_and_publish_it_complete(tmp_path) -> None:
+    """Two processes asking for the same simulated log at once (bench workers, parallel tests) both get the
+    same complete log: before, both wrote one partial file and one renamed the other's half-written bag."""
+    import multiprocessing as mp
+
+    from smokenav.datasets.open import simulation_truth
+
+    with mp.get_context("spawn").Pool(2) as pool:
+        a, b = pool.map(_simulate_in, [str(tmp_path), str(tmp_path)])
+    assert a == b
+    bag = Path(a)
+    assert len(open_log(a)) > 100
+    assert all(p.is_file() for p in simulation_truth(bag))
+    assert sorted(p.name for p in (tmp_path / "sim").iterdir() if not p.name.startswith(".")) == sorted(
+        {bag.name, *(p.name for p in simulation_truth(bag)), bag.stem + "_map.pgm", bag.stem + "_manifest.json"})
+    assert not [p for p in (tmp_path / "sim").iterdir() if p.is_dir()]  # no private folder left behind
+    # a log whose truth is missing (simulated by an older version, interrupted after the bag) is simulated again
+    simulation_truth(bag)[1].unlink()
+    before = bag.read_bytes()
+    assert simulated_log("sim:gen-corridor-1:tour@180-512", tmp_path) == bag
+    assert simulation_truth(bag)[1].is_file() and bag.read_bytes() == before  # deterministic

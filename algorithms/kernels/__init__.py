@@ -31,9 +31,15 @@ def warmup() -> None:
     import numpy as np
 
     from .holes import draw_rays, pattern_search, rmhc_search, scan_score
+    from .coverage import seen_points
     from .normals import neighbourhood_moments
+    from .surfaces import join_surfaces
 
     neighbourhood_moments(np.zeros(3), np.ones(3), np.ones(3), 1)
+    arc = np.column_stack((np.cos(np.linspace(0.1, 1.0, 6)), np.sin(np.linspace(0.1, 1.0, 6))))
+    join_surfaces(arc, 0.0, 0.0, 0.3, 0.5, 0.03, 0.015, 0.0)
+    seen_points(arc * 0.5, np.zeros((1, 3)), np.linspace(0.1, 1.0, 6), np.ones(6), np.array([0, 6], dtype=np.int64),
+                np.array([0.3]), 0.2)
     lo = np.zeros((8, 8), dtype=np.float32)
     prob = np.full((8, 8), 0.5, dtype=np.float32)
     mark = np.zeros((8, 8), dtype=np.int32)
