@@ -166,16 +166,22 @@ class ScanGraph:
         """(N, 2) reference positions: scan barycentres (open_karto's default) or node positions."""
         return self._ref if use_barycenter else self.poses[:, :2]
 
-    def world(self, k: int) -> NDArray[np.float64]:
+    def world(self, k: int, bare: bool = False) -> NDArray[np.float64]:
+        """Node ``k``'s reference points in the map frame: its surfaces (:attr:`refs`) or its bare hits."""
+        loc = self.local[k] if bare else self.refs[k]
+        if bare and loc is not self.refs[k]:
+            return self._to_map(k, loc)
         w = self._world.get(k)
         if w is None:
-            p = self.poses[k]
-            c, s = math.cos(p[2]), math.sin(p[2])
-            loc = self.refs[k]
-            w = np.empty_like(loc)
-            w[:, 0] = p[0] + c * loc[:, 0] - s * loc[:, 1]
-            w[:, 1] = p[1] + s * loc[:, 0] + c * loc[:, 1]
-            self._world[k] = w
+            w = self._world[k] = self._to_map(k, loc)
+        return w
+
+    def _to_map(self, k: int, loc: NDArray[np.float64]) -> NDArray[np.float64]:
+        p = self.poses[k]
+        c, s = math.cos(p[2]), math.sin(p[2])
+        w = np.empty_like(loc)
+        w[:, 0] = p[0] + c * loc[:, 0] - s * loc[:, 1]
+        w[:, 1] = p[1] + s * loc[:, 0] + c * loc[:, 1]
         return w
 
     def add_edge(self, i: int, j: int, z: NDArray[np.float64], info: NDArray[np.float64], robust: bool = False
@@ -223,18 +229,19 @@ class GraphFrontEnd:
         self._fill_key: tuple[int, int] | None = None
 
     # --- matching helpers -------------------------------------------------------------------
-    def _refs(self, nodes: list[int], view: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _refs(self, nodes: list[int], view: NDArray[np.float64], bare: bool = False) -> NDArray[np.float64]:
         if not nodes:
             return np.zeros((0, 2))
-        parts = [self.graph.world(k) for k in nodes]
+        parts = [self.graph.world(k, bare) for k in nodes]
         return facing_points_many(parts, view)
 
     def _match(self, matcher: CorrelativeMatcher, local: NDArray[np.float64], guess: NDArray[np.float64],
                nodes: list[int], penalize: bool, refine: bool, loop: bool = False) -> Match:
         # a loop candidate's guess may be metres off: what its chain saw is judged only near the pose
+        # and its thresholds are open_karto's, set on bare hits: it matches against them
         seen = None if loop else self._seen(local, guess, nodes)
         if seen is None:
-            return matcher.match(local, guess, self._refs(nodes, guess[:2]), penalize, refine)
+            return matcher.match(local, guess, self._refs(nodes, guess[:2], loop), penalize, refine)
         return matcher.match(local[seen], guess, self._refs(nodes, guess[:2]), penalize, refine,
                              total_points=local.shape[0])
 

@@ -9,6 +9,7 @@ always gives the same bytes.
 from __future__ import annotations
 
 import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -123,8 +124,19 @@ class BagWriter:
         """Sort and write everything; returns the bag path."""
         self._pending.sort()
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(f".{self.path.name}.partial")
-        _remove(tmp)
+        # written under its own name in a private folder beside it, then moved into place: a ROS 2 bag's data
+        # file and metadata keep the bag's name, and concurrent writers of one path never share a file
+        stage = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent))
+        try:
+            self._write(stage / self.path.name)
+            _remove(self.path)
+            (stage / self.path.name).rename(self.path)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+        self._pending.clear()
+        return self.path
+
+    def _write(self, tmp: Path) -> None:
         writer: Any = Writer1(tmp) if self.fmt == "ros1" else Writer2(tmp, version=8)
         if self.fmt == "ros1" and self.compression != "none":
             writer.set_compression(Writer1.CompressionFormat[self.compression.upper()])
@@ -138,10 +150,6 @@ class BagWriter:
                         kw["latching"] = 1
                     conns[key] = writer.add_connection(p.topic, p.msgtype, **kw)
                 writer.write(conns[key], p.stamp_ns, p.data)
-        _remove(self.path)
-        tmp.rename(self.path)
-        self._pending.clear()
-        return self.path
 
     def __enter__(self) -> BagWriter:
         return self

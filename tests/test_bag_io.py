@@ -240,3 +240,12 @@ def test_ros2_bag_opened_by_its_db3_file(tmp_path) -> None:
     write_synth_bag(tmp_path / "r2", fmt="ros2", scans=5)
     (db3,) = (tmp_path / "r2").glob("*.db3")
     assert len(open_log(db3)) == 5
+
+
+def test_a_ros2_bags_data_file_carries_the_bags_name_and_no_staging_is_left(tmp_path) -> None:
+    """It was named ``.r2.partial.db3`` (the staging folder's name) inside ``r2/``."""
+    write_synth_bag(tmp_path / "r2", fmt="ros2", scans=5)
+    assert sorted(p.name for p in (tmp_path / "r2").iterdir()) == ["metadata.yaml", "r2.db3"]
+    assert "r2.db3" in (tmp_path / "r2" / "metadata.yaml").read_text()
+    assert [p.name for p in tmp_path.iterdir()] == ["r2"]
+    assert len(open_log(tmp_path / "r2")) == 5

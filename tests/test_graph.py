@@ -135,6 +135,12 @@ def test_toro_information_order(tmp_path: Path) -> None:
     ("VERTEX_SE3 0 0 0 0\n", "unknown tag"),
     ("", "no VERTEX_SE2"),
     ("VERTEX_SE2 0 0 0 0\nVERTEX2 1 0 0 0\n", "mixes"),
+    # information not positive definite: zero, negative, indefinite (|Ixy| > sqrt(Ixx Iyy)); named by line and edge
+    ("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 0 0 0 0 0 0\n", "line 3: edge 0 -> 1"),
+    ("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 -1 0 1\n", "not positive definite"),
+    ("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 7 1 0 0\nEDGE_SE2 0 7 1 0 0 1 0 0 1 0 1\nEDGE_SE2 0 7 1 0 0 1 2 0 1 0 1\n",
+     "line 4: edge 0 -> 7: the information matrix is not positive definite"),
+    ("VERTEX2 0 0 0 0\nVERTEX2 1 1 0 0\nEDGE2 0 1 1 0 0 1 0 1 0 0 0\n", "not positive definite"),
 ])
 def test_bad_files_name_the_file_and_line(tmp_path: Path, text: str, fragment: str) -> None:
     p = tmp_path / "bad.g2o"

@@ -42,6 +42,7 @@ def read_graph(path: str | Path) -> PoseGraph:
     poses: list[tuple[float, float, float]] = []
     edges: list[tuple[int, int, float, float, float]] = []
     infos: list[list[float]] = []
+    edge_lines: list[int] = []
     fixed_id: int | None = None
     tags: set[str] = set()
     for lineno, line in enumerate(text.splitlines(), 1):
@@ -63,6 +64,7 @@ def read_graph(path: str | Path) -> PoseGraph:
                 vals = [float(v) for v in parts[3:12]]
                 edges.append((int(parts[1]), int(parts[2]), vals[0], vals[1], vals[2]))
                 infos.append(vals[3:])
+                edge_lines.append(lineno)
                 tags.add(tag)
             elif tag == "FIX":
                 fixed_id = int(parts[1])
@@ -96,6 +98,16 @@ def read_graph(path: str | Path) -> PoseGraph:
     z = np.asarray([ed[2:] for ed in edges], dtype=np.float64).reshape(-1, 3)
     toro = "VERTEX2" in tags or "EDGE2" in tags
     info = _infos(infos, _TORO_UT if toro else _G2O_UT)
+    if info.shape[0]:
+        # the solvers need Ω > 0: a singular or indefinite one makes the normal equations meaningless
+        low = np.linalg.eigvalsh(info)[:, 0]
+        bad_pd = np.flatnonzero(~(low > 0.0))
+        if bad_pd.size:
+            k = int(bad_pd[0])
+            raise LogError(f"line {edge_lines[k]}: edge {edges[k][0]} -> {edges[k][1]}: the information matrix is "
+                           f"not positive definite (smallest eigenvalue {low[k]:.3g})"
+                           + (f"; {bad_pd.size} edges in all" if bad_pd.size > 1 else ""),
+                           file=path, field="EDGE information")
     fixed = 0 if fixed_id is None else int(np.searchsorted(id_arr, fixed_id))
     if fixed_id is not None and (fixed >= id_arr.size or id_arr[fixed] != fixed_id):
         raise LogError(f"FIX names vertex {fixed_id}, which is not defined", file=path, field="FIX")

@@ -65,6 +65,12 @@ def _bench(args: argparse.Namespace) -> int:
         raise UsageError("bench needs -o RESULTS")
     if args.jobs < 1:
         raise UsageError("--jobs must be at least 1")
+    from smokenav.core.outputs import check_output_dir
+
+    # a results folder is resumed, so it may hold rows; it must not be the suite file or hold it
+    check_output_dir(args.output, [args.suite] if Path(args.suite).exists() else [], resumable=True)
+    if args.report:
+        check_output_dir(args.report, resumable=True)
     table = run_suite(suite, args.output, jobs=args.jobs, scheduler=args.scheduler, retry_failed=args.retry_failed,
                       realtime=args.realtime, data_root=args.data, timeout_s=args.timeout,
                       memory_limit_mb=args.memory_limit)
@@ -81,6 +87,12 @@ def _bench(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from smokenav.reports.report import write_report
 
-    out = write_report(args.results, args.output or args.results / "report")
+    from smokenav.core.errors import UsageError
+    from smokenav.core.outputs import check_output_dir
+
+    if not (args.results / "results.csv").is_file():
+        raise UsageError(f"{args.results}: no results.csv (give the folder `smokenav bench -o` wrote)")
+    out = check_output_dir(args.output or args.results / "report", resumable=True)
+    out = write_report(args.results, out)
     print(f"report: {out}")
     return 0

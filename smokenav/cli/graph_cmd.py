@@ -49,6 +49,10 @@ def _optimize(args: argparse.Namespace) -> int:
 
     if args.max_iterations < 0:
         raise UsageError("--max-iterations must be >= 0")
+    if args.output is not None:
+        from smokenav.core.outputs import check_output_file
+
+        check_output_file(args.output, [args.file])
     t0 = time.process_time()
     graph = read_graph(args.file)
     read_s = time.process_time() - t0

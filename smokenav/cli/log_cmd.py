@@ -65,6 +65,9 @@ def _import(args: argparse.Namespace) -> int:
     from smokenav.datasets.carmen import CarmenOptions
     from smokenav.datasets.importers import import_log
 
+    from smokenav.core.outputs import check_output_file
+
+    check_output_file(args.output, [args.file], folder_ok=args.bag_format == "ros2")
     opts = CarmenOptions()
     if args.range_min is not None:
         opts = replace(opts, range_min=args.range_min)

@@ -33,6 +33,9 @@ def register(sub: Any) -> None:
                    help="the scan clock runs S seconds ahead of the odometry's: pair each scan with the odometry "
                         "at its stamp - S (the time offset `smokenav diagnose` fits; positive = latency)")
     p.add_argument("-o", "--output", type=Path, metavar="DIR", help="run directory to write")
+    p.add_argument("--overwrite", action="store_true",
+                   help="DIR holds an earlier run: clear it before writing this one (without it, a non-empty DIR "
+                        "is refused)")
     p.add_argument("--json", action="store_true", help="print run.json's measurements as JSON")
     add_data_option(p)
     add_log_options(p)
@@ -81,6 +84,9 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError("run needs MAPPER and LOG (see smokenav run --help)")
     if args.output is None:
         raise UsageError("run needs -o DIR for the run directory")
+    from smokenav.core.outputs import check_output_dir, clear_dir
+
+    check_output_dir(args.output, _log_paths(args.log, args.data), overwrite=args.overwrite, marker="run.json")
     mapper_sets, filter_sets = _split_sets(args.set, args.filter)
     mcls = reg.load("mapper", args.mapper)
     mapper = Stage(args.mapper, mcls, with_overrides(base_params(mcls, args.preset, args.mapper), mapper_sets,
@@ -107,6 +113,8 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+    if args.overwrite:
+        clear_dir(args.output)  # one run's files only: nothing of the run it replaces stays
     write_run(result, args.output, log, {"log_argument": args.log, "scan_time_shift_s": args.time_shift})
     s = result.summary()
     if args.json:
@@ -118,6 +126,22 @@ def _run(args: argparse.Namespace) -> int:
               f"CPU {s['cpu_s']:.2f} s ({s['cpu_ms_per_scan_mean']:.2f} ms/scan, real-time factor "
               f"{s['realtime_factor']:.0f}), peak RSS {s['peak_rss_mb']:.0f} MB -> {args.output}")
     return 0
+
+
+def _log_paths(target: str, data: str | None) -> list[Path]:
+    """The files a LOG argument reads (a path, or a dataset's bag), for the output check."""
+    from smokenav.datasets.registry import DatasetRegistry
+
+    p = Path(target)
+    if p.exists():
+        return [p]
+    try:
+        reg = DatasetRegistry.default(data)
+        if target in reg:
+            return [reg.resolve(target).log]
+    except Exception:  # an unknown name is open_log's to explain
+        pass
+    return []
 
 
 def filters_help(reg: Any, names: list[str]) -> str:

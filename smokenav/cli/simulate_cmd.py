@@ -62,6 +62,14 @@ def _simulate(args: argparse.Namespace) -> int:
         return 0
     if not args.output or not (args.world or args.all):
         raise UsageError("simulate needs WORLD and -o OUT.bag, or --all -o DIR (or --list-worlds / --list-effects)")
+    from smokenav.core.outputs import check_output_dir, check_output_file
+
+    if args.all:
+        check_output_dir(args.output, resumable=True)  # one bag per trial, named after it
+    else:
+        check_output_file(args.output, folder_ok=args.bag_format == "ros2" and not args.output.is_dir())
+        if args.output.is_dir() and args.bag_format == "ros2" and not (args.output / "metadata.yaml").exists():
+            raise UsageError(f"{args.output}: is a folder that is not a ROS 2 bag; give the bag's name")
     effects = tuple(parse_effect(s) for s in args.effect)
     sensors = replace(RobotSensors(), laser=laser_model(args.laser))
     if args.fov is not None:
