@@ -320,3 +320,19 @@ def test_a_misplaced_map_does_not_converge_however_many_walls_it_has() -> None:
     # refinement alone cannot reach walls 7 cells away on a 2-cell field
     assert math.hypot(al.transform.x, al.transform.y) > 0.3
     assert not al.converged and al.support < 0.8 and al.fitness < 0.5
+
+
+@pytest.mark.parametrize("shape, fill, needle", [((0, 0), 0.0, "empty (0 x 0 cells)"),
+                                                 ((20, 30), 0.0, "no occupied cell"),
+                                                 ((20, 30), float("nan"), "no occupied cell")])
+def test_score_refuses_an_empty_or_blank_map(tmp_path, capsys, shape, fill, needle) -> None:
+    from smokenav.cli.main import main
+    from smokenav.core.grid import OccupancyGrid
+
+    gt = np.zeros((40, 40), dtype=np.float32)
+    gt[10, 5:35] = 1.0
+    OccupancyGrid(gt, 0.05).save(tmp_path / "gt.yaml")
+    OccupancyGrid(np.full(shape, fill, dtype=np.float32), 0.05).save(tmp_path / "m.yaml")
+    assert main(["score", str(tmp_path / "m.yaml"), "--ground-truth", str(tmp_path / "gt.yaml")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert needle in err and "m.yaml" in err and len(err.splitlines()) == 1

@@ -445,3 +445,20 @@ def test_clearance_is_the_distance_to_the_nearest_segment() -> None:
     assert d[0] == pytest.approx(0.5)  # west wall at x = 0
     assert d[1] == pytest.approx(0.3)  # the partition ends at (2.4, 1.2)
     assert d[2] == pytest.approx(1.0)
+
+
+def test_list_effects_prints_defaults_rounded_with_units(capsys) -> None:
+    import re
+
+    from smokenav.cli.main import main
+
+    assert main(["simulate", "--list-effects"]) == 0
+    out = capsys.readouterr().out
+    values = re.findall(r"^    \w+ = (\S+)", out, flags=re.M)
+    assert len(values) > 20
+    for v in values:
+        if re.fullmatch(r"[-+0-9.e]+", v):
+            digits = re.sub(r"e.*$", "", v).replace("-", "").replace(".", "").lstrip("0")
+            assert len(digits) <= 4, v  # 1.2217304763960306 was printed in full
+    assert "grazing = 1.222 rad (70.0 deg)" in out
+    assert not re.search(r"= \S+ 1  ", out)  # a ratio's unit "1" is not printed

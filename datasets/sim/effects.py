@@ -546,6 +546,18 @@ def describe_catalogue() -> str:
                 continue
             default = f.default if f.default is not MISSING else None
             md = f.metadata
-            lines.append(f"    {f.name} = {default} {md.get('unit', '')}  {md.get('help', '')}"
+            lines.append(f"    {f.name} = {_shown(default, md.get('unit', ''))}  {md.get('help', '')}"
                          + (f" (typical {md['typical']})" if md.get("typical") else ""))
     return "\n".join(lines)
+
+
+def _shown(value: object, unit: str) -> str:
+    """A default as a person reads it: 4 significant digits, the unit (none for a ratio), an angle also in
+    degrees."""
+    if isinstance(value, float):
+        text = f"{value:.4g}"
+        if unit == "rad":
+            return f"{text} rad ({math.degrees(value):.1f} deg)"
+    else:
+        text = str(value)
+    return f"{text} {unit}" if unit and unit != "1" else text

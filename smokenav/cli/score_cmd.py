@@ -63,7 +63,8 @@ def _score(args: argparse.Namespace) -> int:
 
     if args.no_search and args.initial is None:
         raise UsageError("--no-search needs --initial")
-    s = score_map(OccupancyGrid.load(args.map), OccupancyGrid.load(args.ground_truth), initial=args.initial,
+    grids = [_scorable(OccupancyGrid.load(path), path) for path in (args.map, args.ground_truth)]
+    s = score_map(grids[0], grids[1], initial=args.initial,
                   tolerance_m=args.tolerance, options=AlignOptions(search=not args.no_search),
                   cells=args.cells)
     d = s.as_dict()
@@ -79,6 +80,18 @@ def _score(args: argparse.Namespace) -> int:
     print(f"transform      x={t.x:.4f} m y={t.y:.4f} m theta={t.theta:.5f} rad "
           f"(fitness {s.alignment.fitness:.3f}, {'converged' if s.converged else 'NOT converged'})")
     return 0 if s.converged else 1
+
+
+def _scorable(grid: Any, path: Path) -> Any:
+    """``grid``, or a one-line error if it cannot be scored: no cells, or not one occupied cell."""
+    from smokenav.core.errors import LogError
+
+    if grid.prob.size == 0:
+        raise LogError(f"the map is empty ({grid.prob.shape[1]} x {grid.prob.shape[0]} cells): nothing to score",
+                       file=path)
+    if not grid.occupied().any():
+        raise LogError("the map has no occupied cell (all free or unknown): nothing to score", file=path)
+    return grid
 
 
 def _score_trajectory(args: argparse.Namespace) -> int:
