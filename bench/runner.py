@@ -87,7 +87,8 @@ def resolved_params(kind: str, name: str, overrides: dict[str, Any], preset: str
 
 def check_params(specs: list[RunSpec], source: str) -> None:
     """Raise a one-line :class:`SuiteError` for a parameter or preset that a mapper or filter does not have,
-    before any log is prepared. A plugin that cannot load is left to its rows (reported, not fatal)."""
+    before any log is prepared, and for a mapper or filter no plugin is named (a typo). A plugin that exists but
+    cannot load is left to its rows (reported, not fatal)."""
     from smokenav.algorithms.params import base_params, with_overrides
     from smokenav.algorithms.plugins import default_registry
 
@@ -99,6 +100,9 @@ def check_params(specs: list[RunSpec], source: str) -> None:
             if (kind, stage) in seen:
                 continue
             seen.add((kind, stage))
+            known = default_registry().names(kind)  # type: ignore[arg-type]
+            if stage.name not in known:
+                raise SuiteError(f"{source}: no {kind} named {stage.name!r}; available: {', '.join(known)}")
             try:
                 cls = default_registry().load(kind, stage.name)  # type: ignore[arg-type]
             except PluginError:

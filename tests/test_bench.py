@@ -347,6 +347,8 @@ def test_the_registration_offset_tells_a_map_registered_in_the_right_place_from_
     ("mappers: [{name: odometry, params: {resolution: 0.01}}]\nfilters: [[]]", "no parameter 'resolution'"),
     ("mappers: [odometry]\nfilters: [[{name: range-limit, params: {max_range: -1.0}}]]", "below its minimum"),
     ("mappers: [{name: gmapping, preset: sonr}]\nfilters: [[]]", "no preset 'sonr'"),
+    ("mappers: [kartoo]\nfilters: [[]]", "no mapper named 'kartoo'; available: .*karto"),  # was a failed row, exit 0
+    ("mappers: [odometry]\nfilters: [[range-limt]]", "no filter named 'range-limt'"),
 ])
 def test_a_suite_with_a_bad_parameter_stops_before_any_log_is_prepared(tmp_path: Path, stage: str, where: str) -> None:
     suite = load_suite(write(tmp_path, "name: typo\ndatasets: [{label: a, log: 'sim:mrl-arena:1'}]\n" + stage
