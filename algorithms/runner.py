@@ -98,6 +98,7 @@ class RunResult:
     log_duration_s: float
     extra: dict[str, Any] = field(default_factory=dict)
     layer: LayerTrace | None = None
+    baseline_rss_mb: float = 0.0  # resident memory when mapping started (interpreter, imports, warmed kernels)
 
     @property
     def scans(self) -> int:
@@ -124,6 +125,8 @@ class RunResult:
             "wall_s": self.wall_s,
             "warmup_s": self.warmup_s,
             "peak_rss_mb": self.peak_rss_mb,
+            # the mapper's own share: the high-water mark above what the process held when mapping started
+            "mapper_rss_mb": max(0.0, self.peak_rss_mb - self.baseline_rss_mb) if self.baseline_rss_mb else None,
             "log_duration_s": self.log_duration_s,
             "realtime_factor": (self.log_duration_s / self.cpu_s) if self.cpu_s > 0 else math.inf,
         }
@@ -143,6 +146,13 @@ def peak_rss_mb() -> float:
         return float(getattr(info, "peak_wset", info.rss)) / 2**20
 
 
+def current_rss_mb() -> float:
+    """Resident set size of this process now (MiB)."""
+    import psutil
+
+    return float(psutil.Process().memory_info().rss) / 2**20
+
+
 def run_mapper(log: Log, mapper: Stage, seed: int = 0, filters: Sequence[Stage] = (),
                on_frame: Callable[[int], None] | None = None, realtime: bool = False) -> RunResult:
     """Feed every frame of ``log`` through ``filters`` into ``mapper`` and measure it.
@@ -159,6 +169,7 @@ def run_mapper(log: Log, mapper: Stage, seed: int = 0, filters: Sequence[Stage] 
 
     chain = FilterChain(filters, sensor_setup(log), seed)
     m = _guard(mapper, "construction", lambda: mapper.cls(mapper.params, chain.sensor, seed))
+    baseline_rss = current_rss_mb()
 
     n = len(log)
     stamps = np.empty(n, dtype=np.int64)
@@ -208,7 +219,7 @@ def run_mapper(log: Log, mapper: Stage, seed: int = 0, filters: Sequence[Stage] 
     _check_output(mapper.name, out, stamps[:k])
     layer = LayerTrace(f_cpu[:k], density[:k], sources[:k], beams[:k], weight[:k]) if filters else None
     return RunResult(out, mapper, tuple(filters), seed, stamps[:k], cpu[:k], finish_s, filter_ns * 1e-9, wall,
-                     warmup_s, peak_rss_mb(), log.duration_s, layer=layer)
+                     warmup_s, peak_rss_mb(), log.duration_s, layer=layer, baseline_rss_mb=baseline_rss)
 
 
 def _guard(stage: Stage, what: str, call: Callable[[], Any]) -> Any:

@@ -60,6 +60,17 @@ def _last_line(path: Path) -> str:
     return lines[-1].strip()[:300] if lines else ""
 
 
+def _tail(path: Path, limit: int = 1 << 18) -> str:
+    """The last ``limit`` bytes of the worker's stderr (a traceback, a fault handler's dump), kept with its row."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - limit))
+            return f.read().decode("utf-8", errors="replace")
+    except OSError:
+        return ""
+
+
 def remove_stale(runs_dir: Path) -> int:
     """Remove temporary directories left by benches or workers that were killed (their pid is gone)."""
     import shutil
@@ -126,5 +137,6 @@ def run_isolated(job: dict[str, Any], timeout_s: float, memory_limit_mb: float, 
             from .suite import RunSpec
             from .worker import base_row
 
-            write_failed(runs_dir, key, base_row(RunSpec.from_dict(job["spec"]), key), cause, "isolation")
+            write_failed(runs_dir, key, base_row(RunSpec.from_dict(job["spec"]), key), cause, "isolation",
+                         {"stderr.txt": _tail(err_file)})
     return json.loads((final / "metrics.json").read_text())

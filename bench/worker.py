@@ -41,9 +41,14 @@ def publish(tmp: Path, final: Path) -> None:
             raise
 
 
-def write_failed(runs_dir: Path, key: str, row: dict[str, Any], error: str, phase: str) -> Path:
+def write_failed(runs_dir: Path, key: str, row: dict[str, Any], error: str, phase: str,
+                 files: dict[str, str] | None = None) -> Path:
+    """Publish a failed run: its row, its status and ``files`` (name: text; the traceback, the worker's
+    stderr), so what went wrong is kept beside the row."""
     tmp = runs_dir / f".{key}.tmp-{os.getpid()}-{time.monotonic_ns()}"
     tmp.mkdir(parents=True, exist_ok=True)
+    for name, text in (files or {}).items():
+        atomic_write_text(tmp / name, text)
     row = dict(row, status="failed", error=error, phase=phase)
     atomic_write_text(tmp / "metrics.json", json.dumps(row, indent=2, sort_keys=True) + "\n")
     atomic_write_text(tmp / "status.json", json.dumps({"status": "failed", "error": error, "phase": phase}) + "\n")
@@ -96,7 +101,8 @@ def execute(job: dict[str, Any]) -> Path:
             atomic_write_text(tmp / "cpu_load.csv", "\n".join(lines) + "\n")
         summary = result.summary()
         row.update({k: summary[k] for k in ("scans", "scans_processed", "cpu_s", "cpu_ms_per_scan_mean",
-                                            "cpu_ms_per_scan_median", "realtime_factor", "peak_rss_mb", "wall_s",
+                                            "cpu_ms_per_scan_median", "realtime_factor", "peak_rss_mb",
+                                            "mapper_rss_mb", "wall_s",
                                             "log_duration_s")})
         row.update(metrics)
         row["mapper_params"] = json.dumps(as_dict(mapper.params), sort_keys=True)
@@ -110,9 +116,10 @@ def execute(job: dict[str, Any]) -> Path:
     except (SmokenavError, Exception) as exc:  # noqa: BLE001 - any failure of a run is a failed row
         msg = str(exc).splitlines()[0] if str(exc) else ""
         err = msg if isinstance(exc, SmokenavError) else f"{type(exc).__name__}: {msg}".rstrip(": ")
+        tb = traceback.format_exc()
         if not isinstance(exc, SmokenavError):
-            traceback.print_exc(file=sys.stderr)
-        return write_failed(runs_dir, key, row, err, phase)
+            sys.stderr.write(tb)
+        return write_failed(runs_dir, key, row, err, phase, {"traceback.txt": tb})
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -201,6 +201,11 @@ def test_failing_hanging_leaking_and_crashing_plugins_are_failed_rows(tmp_path, 
         assert table.loc[mapper, "status"] == "failed", mapper
         assert needle in table.loc[mapper, "error"], (mapper, table.loc[mapper, "error"])
     assert "sensor model exploded" in table.loc["raises", "error"]
+    # what went wrong is kept beside the row: the traceback of a raise, the worker's stderr of a crash
+    runs = tmp_path / "res" / "runs"
+    tb = (runs / table.loc["raises", "key"] / "traceback.txt").read_text()
+    assert "Traceback" in tb and "RuntimeError: sensor model exploded" in tb and "fakebench" in tb
+    assert (runs / table.loc["segfaults", "key"] / "stderr.txt").is_file()
 
 
 def test_sigkill_midway_loses_no_finished_run_and_redoes_none(tmp_path) -> None:

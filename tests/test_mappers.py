@@ -277,3 +277,28 @@ def test_realtime_playback_follows_the_log_clock(arena) -> None:
     fast = run_mapper(cut, Stage("odometry", OdometryMapper, OdometryParams()), 0)
     assert r.wall_s >= cut.duration_s * 0.98 > 1.0 > fast.wall_s
     assert np.array_equal(r.output.trajectory.poses, fast.output.trajectory.poses)
+
+
+def test_peak_memory_is_the_workers_high_water_and_the_mappers_share_is_what_it_added() -> None:
+    """ru_maxrss sees every allocation, however short-lived; the share is the high-water mark above what the
+    process held when mapping started (the parent's polling missed short peaks)."""
+    import numpy as np
+    from smokenav.algorithms.odometry import OdometryMapper
+    from smokenav.algorithms.params import base_params
+    from smokenav.algorithms.runner import Stage, run_mapper
+    from smokenav.datasets.open import open_log
+
+    class Spiky(OdometryMapper):
+        name = "spiky"
+
+        def process(self, frame):
+            if frame.index == 3:
+                a = np.ones(40_000_000)  # 320 MB, touched, freed at once
+                a[::512] += 1.0
+                del a
+            return super().process(frame)
+
+    log = open_log("sim:mrl-arena")
+    spiky = run_mapper(log, Stage("spiky", Spiky, base_params(Spiky, None, "spiky")), 0).summary()
+    assert spiky["mapper_rss_mb"] >= 300, spiky
+    assert spiky["peak_rss_mb"] >= spiky["mapper_rss_mb"]
