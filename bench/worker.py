@@ -108,6 +108,8 @@ def execute(job: dict[str, Any]) -> Path:
         row["mapper_params"] = json.dumps(as_dict(mapper.params), sort_keys=True)
         row.update(gt_map=job.get("gt_map") or "", gt_truth=job.get("gt_truth") or "", relations=job.get("relations") or "")
         row["realtime_playback"] = bool(job.get("realtime"))
+        # what the log's reader warned of ("no odometry", "mount assumed identity"): shown in the table and report
+        row["log_warnings"] = " | ".join(sorted({str(w.message) for w in caught}))
         row["status"], row["error"] = "ok", ""
         atomic_write_text(tmp / "metrics.json", json.dumps(row, indent=2, sort_keys=True, default=str) + "\n")
         atomic_write_text(tmp / "status.json", json.dumps({"status": "ok"}) + "\n")

@@ -137,6 +137,8 @@ def write_report(results: Path, out: Path) -> Path:
            f"skipped. Code version {suite.get('code_version')}; bench wall time of the last invocation "
            f"{bench.get('wall_s', float('nan')):.0f} s for {bench.get('ran', 0)} runs.")
 
+    _warnings_section(r, table)
+
     # --- maps: the study's Tables 4.1-4.3 ---------------------------------
     knn = _pivot(ok, "knn_error_cells")
     if not knn.empty:
@@ -306,6 +308,24 @@ ODOMETRY_SLACK = 0.10  # a mapper with odometry may end at most this share above
 ODOMETRY_MARGIN_M = 0.01  # plus this (m): below it, ATEs differ by run-to-run noise (ideal odometry has ~0)
 GRAPH_FLOOR_M = 0.03  # karto and lago: ATE at most max(2 x gmapping's, this)
 NO_ODOMETRY = ("hector",)  # mappers that use no odometry by design (``hector-odom`` is hector with it)
+
+
+def _warnings_section(r: _Report, table: pd.DataFrame) -> None:
+    """What the logs' readers warned of, once per log: a mapper's figures on a log without odometry, or with an
+    assumed laser mount, read differently."""
+    if "log_warnings" not in table:
+        return
+    seen: dict[str, set[str]] = {}
+    for ds, text in zip(table["dataset"], table["log_warnings"], strict=True):
+        if isinstance(text, str) and text.strip():
+            seen.setdefault(str(ds), set()).update(w.strip() for w in text.split(" | ") if w.strip())
+    if not seen:
+        return
+    r.heading("Log warnings")
+    t = pd.DataFrame([{"dataset": ds, "warning": w} for ds, ws in seen.items() for w in sorted(ws)])
+    t.index = range(1, len(t) + 1)
+    t.index.name = "#"
+    r.table("log_warnings", t, "what the readers warned of, per log (every run on the log shares it)")
 
 
 def robustness_failures(ok: pd.DataFrame) -> pd.DataFrame:

@@ -362,3 +362,26 @@ def test_a_suite_with_a_bad_parameter_stops_before_any_log_is_prepared(tmp_path:
         run_suite(suite, tmp_path / "out", progress=False)
     assert "suite.yaml" in str(err.value) and "\n" not in str(err.value)
     assert not (tmp_path / "out").exists(), "nothing written, nothing simulated"
+
+
+def test_log_warnings_reach_the_results_table_and_the_report(tmp_path) -> None:
+    """They reached only run.json: a log without /tf_static (mount assumed identity) and without odometry."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from synth import write_synth_bag
+
+    bag = tmp_path / "bare.bag"
+    write_synth_bag(bag, scans=15, odom="none", tf_static=False)
+    suite = load_suite(write(tmp_path, f"""
+        name: warned
+        datasets: [{{label: bare, log: "{bag}"}}]
+        mappers: [odometry]
+        metrics: [trajectory]
+    """))
+    table = run_suite(suite, tmp_path / "res", jobs=1, progress=False)
+    text = table.loc[0, "log_warnings"]
+    assert table.loc[0, "status"] == "ok" and "odometry" in text and "mount" in text, text
+    assert main(["report", str(tmp_path / "res"), "-o", str(tmp_path / "rep")]) == 0
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "Log warnings" in md and "mount" in md
