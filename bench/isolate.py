@@ -26,10 +26,13 @@ from .worker import write_failed
 
 _LIVE: set[int] = set()  # process groups of running workers, killed if the bench is interrupted
 _LOCK = threading.Lock()
+STOPPING = threading.Event()  # set on Ctrl-C: no new worker starts, a killed one is not a failed run
 
 
 def kill_all() -> None:
-    """Kill every running worker (on Ctrl-C; a SIGKILLed bench leaves them to finish and publish)."""
+    """Kill every running worker at once (on Ctrl-C). Their runs are not recorded as failed: a later bench
+    runs them. (A bench killed outright takes its workers with it: they die with their parent.)"""
+    STOPPING.set()
     with _LOCK:
         pids = list(_LIVE)
     for pid in pids:
@@ -93,6 +96,20 @@ def run_isolated(job: dict[str, Any], timeout_s: float, memory_limit_mb: float, 
     runs_dir.mkdir(parents=True, exist_ok=True)
     key = job["key"]
     final = runs_dir / key
+    if STOPPING.is_set():
+        return {"key": key, "status": "interrupted"}
+    # one worker per run key, across benches sharing the results folder: a second waits, then takes the result
+    with open(runs_dir / f".{key}.lock", "w") as lock:
+        import fcntl
+
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if (final / "metrics.json").exists():
+            return json.loads((final / "metrics.json").read_text())
+        return _run_locked(job, runs_dir, key, final, timeout_s, memory_limit_mb, poll_s)
+
+
+def _run_locked(job: dict[str, Any], runs_dir: Path, key: str, final: Path, timeout_s: float,
+                memory_limit_mb: float, poll_s: float) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix=f".{key}-{os.getpid()}-", dir=runs_dir) as tmp:
         job_file = Path(tmp) / "job.json"
         job_file.write_text(json.dumps(job))
@@ -125,6 +142,8 @@ def run_isolated(job: dict[str, Any], timeout_s: float, memory_limit_mb: float, 
         with _LOCK:
             _LIVE.discard(child.pid)
         code = child.returncode
+        if STOPPING.is_set() and not final.exists():
+            return {"key": key, "status": "interrupted"}
         if not final.exists():
             if not cause:
                 if code is not None and code < 0:

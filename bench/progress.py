@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from typing import Any, TextIO
 
@@ -15,6 +16,8 @@ class Progress:
         self.failed = 0
         self.skipped = skipped
         self.t0 = time.monotonic()
+        self.running: dict[str, float] = {}  # what is being mapped now, and since when
+        self._lock = threading.Lock()
         use_bar = self.stream.isatty() if bar is None else bar
         self._bar: Any = None
         if use_bar and total:
@@ -30,18 +33,38 @@ class Progress:
         rest = (time.monotonic() - self.t0) / self.done * (self.total - self.done)
         return f"{int(rest // 60)}m{int(rest % 60):02d}s"
 
+    @staticmethod
+    def label(row: dict[str, Any]) -> str:
+        return f"{row.get('mapper')} on {row.get('dataset')} (seed {row.get('seed')})"
+
+    def _postfix(self) -> str:
+        now = time.monotonic()
+        busy = ", ".join(f"{k} {now - t:.0f}s" for k, t in self.running.items())
+        return f"failed {self.failed}" + (f"; running: {busy}" if busy else "")
+
+    def start(self, what: str) -> None:
+        """A run began (called from the pool's threads)."""
+        with self._lock:
+            self.running[what] = time.monotonic()
+            if self._bar is not None:
+                self._bar.set_postfix_str(self._postfix())
+            else:
+                print(f"bench: started {what} ({len(self.running)} running)", file=self.stream, flush=True)
+
     def update(self, row: dict[str, Any]) -> None:
-        self.done += 1
-        if row.get("status") != "ok":
-            self.failed += 1
-        if self._bar is not None:
-            self._bar.set_postfix_str(f"failed {self.failed}", refresh=False)
-            self._bar.update(1)
-        else:
-            what = f"{row.get('mapper')} on {row.get('dataset')} (seed {row.get('seed')})"
-            tail = "" if row.get("status") == "ok" else f" FAILED: {row.get('error')}"
-            print(f"bench: [{self.done}/{self.total}] {what}{tail}; {self.failed} failed, ETA {self._eta()}",
-                  file=self.stream, flush=True)
+        with self._lock:
+            self.done += 1
+            if row.get("status") != "ok":
+                self.failed += 1
+            what = self.label(row)
+            self.running.pop(what, None)
+            if self._bar is not None:
+                self._bar.set_postfix_str(self._postfix(), refresh=False)
+                self._bar.update(1)
+            else:
+                tail = "" if row.get("status") == "ok" else f" FAILED: {row.get('error')}"
+                print(f"bench: [{self.done}/{self.total}] {what}{tail}; {self.failed} failed, ETA {self._eta()}",
+                      file=self.stream, flush=True)
 
     def close(self) -> None:
         if self._bar is not None:

@@ -21,12 +21,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from smokenav.core.io import atomic_write_text
 
 from .isolate import run_isolated
-from .keys import code_version, file_identity, run_key
+from .keys import code_version, eval_key, file_identity, plugin_identity, run_key, scoring_version
 from .progress import Progress
 from .suite import RunSpec, StageEntry, Suite, SuiteError
 from .worker import base_row
@@ -68,6 +69,65 @@ def prepare_log(ref: str, results: Path, data_root: str | None = None) -> Prepar
         return PreparedLog(str(p), file_identity(p, results / ".sha256-cache.json"))
     except (OSError, SmokenavError) as exc:
         return PreparedLog(None, "", reason=str(exc))
+
+
+def _interrupting() -> bool:
+    """True while a KeyboardInterrupt is propagating: then the workers are killed before the pool is waited on."""
+    import sys
+
+    exc = sys.exc_info()[1]
+    if isinstance(exc, KeyboardInterrupt):
+        from .isolate import kill_all
+
+        kill_all()
+        return True
+    return False
+
+
+def references(pl: PreparedLog, results: Path) -> list[str]:
+    """The identities of the files a run is scored against (ground-truth map, truth, relations)."""
+    out = []
+    for f in (pl.gt_map, pl.gt_truth, pl.relations):
+        if f and Path(f).is_file():
+            out.append(file_identity(Path(f), results / ".sha256-cache.json"))
+            if f.endswith(".yaml"):  # a map_server map's image
+                pgm = Path(f).with_suffix(".pgm")
+                if pgm.is_file():
+                    out.append(file_identity(pgm, results / ".sha256-cache.json"))
+        else:
+            out.append("-")
+    return out
+
+
+def rescore_run(final: Path, spec: RunSpec, pl: PreparedLog, ekey: str) -> dict[str, Any]:
+    """Score a finished run again from its files (map, trajectory, timing) and rewrite its metrics.json: the
+    scoring code, the metrics or the references changed, the mapping did not."""
+    from smokenav.core.grid import OccupancyGrid
+    from smokenav.core.trajectory import Trajectory2D
+
+    from .evaluate import evaluate
+
+    row = json.loads((final / "metrics.json").read_text())
+    for k in row.get("metric_keys", []):
+        row.pop(k, None)
+    try:
+        timing = pd.read_csv(final / "timing.csv", dtype={"stamp_ns": np.int64, "cpu_us": np.float64})
+        p = lambda f: Path(f) if f else None  # noqa: E731
+        metrics, series = evaluate(OccupancyGrid.load(final / "map.yaml"), Trajectory2D.from_tum(final / "trajectory.tum"),
+                                   timing["stamp_ns"].to_numpy(), np.rint(timing["cpu_us"].to_numpy() * 1000).astype(np.int64),
+                                   spec.metrics, p(pl.gt_map), p(pl.gt_truth),
+                                   p(pl.relations))
+    except Exception as exc:  # noqa: BLE001 - a run that cannot be scored is a failed row; its files stay
+        row.update(status="failed", error=f"rescoring: {type(exc).__name__}: {exc}".splitlines()[0], phase="scoring")
+        return row
+    if "cpu_load_pct" in series:
+        lines = ["t_s,load_pct"] + [f"{t:.3f},{v:.4f}" for t, v in
+                                    zip(series["cpu_load_t_s"], series["cpu_load_pct"], strict=True)]
+        atomic_write_text(final / "cpu_load.csv", "\n".join(lines) + "\n")
+    row.update(metrics)
+    row.update(metric_keys=sorted(metrics), eval_key=ekey, status="ok", error="")
+    atomic_write_text(final / "metrics.json", json.dumps(row, indent=2, sort_keys=True, default=str) + "\n")
+    return row
 
 
 def resolved_params(kind: str, name: str, overrides: dict[str, Any], preset: str = ""
@@ -119,6 +179,9 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
               progress: bool | None = None, on_row: Callable[[dict[str, Any]], None] | None = None) -> pd.DataFrame:
     results = Path(results)
     check_params(suite.runs(), suite.source or suite.name)
+    from .isolate import STOPPING
+
+    STOPPING.clear()  # a bench interrupted earlier in this process does not stop this one
     runs_dir = results / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     from .isolate import remove_stale
@@ -139,6 +202,8 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
 
     rows: dict[int, dict[str, Any]] = {}
     todo: list[tuple[int, dict[str, Any]]] = []
+    rescore: list[tuple[int, Path, RunSpec, PreparedLog, str]] = []  # mapped, but scored by other code or metrics
+    scoring = scoring_version()
     for i, s in enumerate(specs):
         pl = logs[s.dataset.log]
         if pl.log_path is None:
@@ -147,14 +212,21 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
         mp, merr = resolved_params("mapper", s.mapper.name, s.mapper.params_dict(), s.mapper.preset)
         fres = [resolved_params("filter", f.name, f.params_dict(), f.preset) for f in s.filters]
         fps = [fp for fp, _ in fres]
+        plugins = tuple(plugin_identity(kind, name) for kind, name in
+                        [("mapper", s.mapper.name)] + [("filter", f.name) for f in s.filters])
         key = run_key(pl.identity, s.mapper.name, mp if mp is not None else {"unresolved": s.mapper.params_dict()},
                       [(f.name, fp if fp is not None else {"unresolved": f.params_dict()})
-                       for f, fp in zip(s.filters, fps, strict=True)], s.seed)
+                       for f, fp in zip(s.filters, fps, strict=True)], s.seed, realtime=realtime, plugins=plugins)
+        ekey = eval_key(key, s.metrics, tuple(references(pl, results)), scoring)
         final = runs_dir / key
         if (final / "status.json").exists():
             status = json.loads((final / "status.json").read_text()).get("status")
             if status == "ok" or not retry_failed:
-                rows[i] = json.loads((final / "metrics.json").read_text())
+                row = json.loads((final / "metrics.json").read_text())
+                if status == "ok" and row.get("eval_key") != ekey:
+                    rescore.append((i, final, s, pl, ekey))
+                # labels name a run and do not make it: the cached row takes this suite's
+                rows[i] = {**row, **base_row(s, key)}
                 continue
             import shutil
 
@@ -168,7 +240,10 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
             continue
         todo.append((i, {"key": key, "spec": s.as_dict(), "runs_dir": str(runs_dir), "log_path": pl.log_path,
                          "log_identity": pl.identity, "gt_map": pl.gt_map, "gt_truth": pl.gt_truth,
-                         "relations": pl.relations, "realtime": realtime}))
+                         "relations": pl.relations, "realtime": realtime, "eval_key": ekey}))
+
+    for i, final, s, pl, ekey in rescore:  # in this process: scoring is seconds, mapping is what is cached
+        rows[i] = {**rescore_run(final, s, pl, ekey), **base_row(s, final.name)}
 
     bar = Progress(len(todo), skipped=len(rows), bar=progress)
     t0 = time.monotonic()
@@ -190,8 +265,17 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
                 collect({client.submit(run_isolated, job, timeout, mem, pure=False, key=f"smokenav-{job['key']}"): i
                          for i, job in todo}, dask_completed)
         elif todo:
-            with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-                collect({pool.submit(run_isolated, job, timeout, mem): i for i, job in todo}, as_completed)
+            pool = ThreadPoolExecutor(max_workers=max(1, jobs))
+
+            def started(job: dict[str, Any]) -> dict[str, Any]:
+                bar.start(Progress.label(base_row(RunSpec.from_dict(job["spec"]), job["key"])))
+                return run_isolated(job, timeout, mem)
+
+            try:
+                collect({pool.submit(started, job): i for i, job in todo}, as_completed)
+            finally:
+                # on Ctrl-C the workers are killed first, so the threads that watch them return at once
+                pool.shutdown(wait=not _interrupting(), cancel_futures=True)
     except KeyboardInterrupt:
         from .isolate import kill_all
 

@@ -105,6 +105,7 @@ def execute(job: dict[str, Any]) -> Path:
                                             "mapper_rss_mb", "wall_s",
                                             "log_duration_s")})
         row.update(metrics)
+        row.update(metric_keys=sorted(metrics), eval_key=job.get("eval_key", ""))
         row["mapper_params"] = json.dumps(as_dict(mapper.params), sort_keys=True)
         row.update(gt_map=job.get("gt_map") or "", gt_truth=job.get("gt_truth") or "", relations=job.get("relations") or "")
         row["realtime_playback"] = bool(job.get("realtime"))

@@ -104,11 +104,14 @@ def _columns_that_must_agree(df: pd.DataFrame) -> pd.DataFrame:
     return df[keep].sort_values("key").reset_index(drop=True)
 
 
-def test_a_suite_runs_resumes_and_reports(tmp_path) -> None:
+def test_a_suite_runs_resumes_and_reports(tmp_path, capsys) -> None:
     suite = load_suite(write(tmp_path, TINY))
     res = tmp_path / "res"
     table = run_suite(suite, res, jobs=2, progress=False)
     assert list(table["status"]) == ["ok", "ok"]
+    err = capsys.readouterr().err  # the runs in progress are shown as they start, not only when done
+    for m in ("odometry", "hector-3"):
+        assert err.index(f"bench: started {m} on arena (seed 0)") < err.index(f"] {m} on arena (seed 0)"), err
     # 0.05 m maps on the 0.01 m ground truth, resampled by centres: a perfect one scores about 2.6 cells
     assert table["knn_error_cells"].max() < 3.0 and table["ate_rmse_m"].max() < 0.01
     for key in table["key"]:
@@ -385,3 +388,117 @@ def test_log_warnings_reach_the_results_table_and_the_report(tmp_path) -> None:
     assert main(["report", str(tmp_path / "res"), "-o", str(tmp_path / "rep")]) == 0
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "Log warnings" in md and "mount" in md
+
+
+def test_a_rescore_or_a_relabel_reuses_the_mapping_and_never_a_stale_score(tmp_path, monkeypatch) -> None:
+    """The run key covered only part of what makes a row: an edited scorer, another metrics list or other labels
+    silently reused old rows. Now the mapping is keyed apart from its scoring, and labels come from the suite."""
+    from smokenav.bench import keys, runner
+
+    first = load_suite(write(tmp_path, """
+        name: first
+        datasets: [{label: arena, log: "sim:mrl-arena:1"}]
+        mappers: [odometry]
+        metrics: [map, trajectory]
+    """))
+    res = tmp_path / "res"
+    a = run_suite(first, res, jobs=1, progress=False)
+    assert a.loc[0, "status"] == "ok" and a.loc[0, "knn_error_cells"] > 0
+    # other labels and fewer metrics: the same mapping, scored again, under the new names
+    second = load_suite(write(tmp_path, """
+        name: second
+        datasets: [{label: arena-renamed, log: "sim:mrl-arena:1"}]
+        mappers: [{name: odometry, label: dead-reckoning}]
+        metrics: [trajectory]
+    """, "second.yaml"))
+    b = run_suite(second, res, jobs=1, progress=False)
+    assert json.loads((res / "bench.json").read_text())["ran"] == 0  # nothing mapped again
+    assert b.loc[0, "key"] == a.loc[0, "key"]
+    assert (b.loc[0, "dataset"], b.loc[0, "mapper"]) == ("arena-renamed", "dead-reckoning")
+    assert "knn_error_cells" not in b or pd.isna(b.loc[0, "knn_error_cells"])  # not a stale map score
+    assert b.loc[0, "ate_rmse_m"] == pytest.approx(a.loc[0, "ate_rmse_m"], abs=1e-6)  # TUM text precision
+    assert b.loc[0, "eval_key"] != a.loc[0, "eval_key"]
+    # an edited scorer: rescored from the run's files, with the scorer's new result
+    calls: list[int] = []
+    real = runner.rescore_run
+
+    def counting(*args, **kw):
+        calls.append(1)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(keys, "scoring_version", lambda: "edited-scorer")
+    monkeypatch.setattr(runner, "scoring_version", lambda: "edited-scorer")
+    monkeypatch.setattr(runner, "rescore_run", counting)
+    c = run_suite(second, res, jobs=1, progress=False)
+    assert calls == [1] and json.loads((res / "bench.json").read_text())["ran"] == 0
+    assert c.loc[0, "ate_rmse_m"] == pytest.approx(a.loc[0, "ate_rmse_m"], abs=1e-6)
+    d = run_suite(second, res, jobs=1, progress=False)  # and once rescored, it is current
+    assert calls == [1] and d.loc[0, "eval_key"] == c.loc[0, "eval_key"]
+
+
+def test_the_run_key_covers_realtime_playback_and_a_plugins_own_source(tmp_path, bad_plugins) -> None:
+    from smokenav.bench.keys import plugin_identity, run_key
+    import smokenav.algorithms.plugins as plugins
+
+    base = run_key("log", "odometry", {}, [], 0)
+    assert run_key("log", "odometry", {}, [], 0, realtime=True) != base
+    assert run_key("log", "odometry", {}, [], 0, plugins=("builtin",)) == base  # built-ins: in the code version
+    assert plugin_identity("mapper", "odometry") == "builtin"
+    before = plugin_identity("mapper", "raises")
+    assert before.startswith("fakebench==0.1:")
+    src = bad_plugins / "fakebench" / "__init__.py"
+    src.write_text(src.read_text().replace("sensor model exploded", "sensor model exploded again"))
+    plugins._default = None  # a new process would see the edit
+    import sys
+
+    sys.modules.pop("fakebench", None)
+    after = plugin_identity("mapper", "raises")
+    assert after != before and after.startswith("fakebench==0.1:")
+    assert run_key("log", "raises", {}, [], 0, plugins=(after,)) != run_key("log", "raises", {}, [], 0,
+                                                                               plugins=(before,))
+
+
+def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(tmp_path) -> None:
+    """Ctrl-C waited for the running jobs (up to the suite's timeout) before killing them, since the workers
+    have sessions of their own and the pool was waited on first. Killed runs are not failed rows: a restart
+    runs them."""
+    import psutil
+
+    path = write(tmp_path, """
+        name: interrupt
+        datasets:
+          - {label: a1, log: "sim:mrl-arena:1"}
+          - {label: a2, log: "sim:mrl-arena:2"}
+        mappers: [odometry, gmapping]
+    """)
+    res = tmp_path / "res"
+    cmd = [sys.executable, "-m", "smokenav.cli.main", "bench", str(path), "-o", str(res), "--jobs", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.monotonic() + 180
+    workers: list[psutil.Process] = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
+                   if "smokenav.bench.worker" in " ".join(c.cmdline()) and "gmapping" in
+                   (res / "suite.json").read_text()]
+        done = [d for d in (res / "runs").glob("*") if not d.name.startswith(".")] if (res / "runs").exists() else []
+        if len(workers) == 2 and done:  # something finished, two still mapping (gmapping takes a while)
+            break
+        time.sleep(0.05)
+    assert len(workers) == 2 and proc.poll() is None, "could not catch the bench mid-suite"
+    kept = {d.name: (d / "status.json").stat().st_mtime_ns for d in done}
+    t0 = time.monotonic()
+    os.kill(proc.pid, signal.SIGINT)
+    code = proc.wait(timeout=30)
+    stopped_s = time.monotonic() - t0
+    _, alive = psutil.wait_procs(workers, timeout=2)
+    assert code == 130 and not alive, (code, [w.pid for w in alive])
+    assert stopped_s < 5.0, stopped_s  # not the minutes the running gmapping jobs still needed
+    runs = {d.name: json.loads((d / "status.json").read_text())["status"] for d in (res / "runs").glob("*")
+            if not d.name.startswith(".")}
+    assert set(runs.values()) == {"ok"}, runs  # nothing recorded as failed for being interrupted
+    for name, mtime in kept.items():
+        assert (res / "runs" / name / "status.json").stat().st_mtime_ns == mtime
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr
+    table = pd.read_csv(res / "results.csv")
+    assert len(table) == 4 and set(table["status"]) == {"ok"}

@@ -462,3 +462,15 @@ def test_list_effects_prints_defaults_rounded_with_units(capsys) -> None:
             assert len(digits) <= 4, v  # 1.2217304763960306 was printed in full
     assert "grazing = 1.222 rad (70.0 deg)" in out
     assert not re.search(r"= \S+ 1  ", out)  # a ratio's unit "1" is not printed
+
+
+def test_simulate_all_shows_its_progress_with_an_eta(tmp_path, capsys) -> None:
+    from smokenav.cli.main import main
+    from smokenav.datasets.sim.worlds import scenario
+
+    n = len(scenario("mrl-arena").trials)
+    assert n >= 2
+    assert main(["simulate", "mrl-arena", "--all", "-o", str(tmp_path / "all")]) == 0
+    out = capsys.readouterr().out
+    assert f"[1/{n}] mrl-arena" in out and f"[{n}/{n}] mrl-arena" in out and "ETA" in out
+    assert len(list((tmp_path / "all").glob("*.bag"))) == n

@@ -78,7 +78,13 @@ def _simulate(args: argparse.Namespace) -> int:
         jobs = [(w, t) for w in ([args.world] if args.world else list(BUILDERS)) for t in scenario(w).trials]
     else:
         jobs = [(args.world, args.trial)]
-    for world, trial in jobs:
+    import time
+
+    t0 = time.monotonic()
+    for k, (world, trial) in enumerate(jobs):
+        if len(jobs) > 1:
+            eta = "" if k == 0 else f", ETA {_minutes((time.monotonic() - t0) / k * (len(jobs) - k))}"
+            print(f"[{k + 1}/{len(jobs)}] {world} trial {trial}{eta}", flush=True)
         log = simulate_trial(world, trial, effects, args.seed, sensors, trial_effects=not args.no_trial_effects)
         out = args.output / f"{world}_{log.meta['trial']}.bag" if args.all else args.output
         paths = write_simulation(log, out, args.bag_format)
@@ -88,3 +94,7 @@ def _simulate(args: argparse.Namespace) -> int:
         for k, v in paths.items():
             print(f"  {k:<9}{v}")
     return 0
+
+
+def _minutes(seconds: float) -> str:
+    return f"{int(seconds // 60)}m{int(seconds % 60):02d}s"
