@@ -30,6 +30,8 @@ $(PY):
 
 $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e '.[dev]'
+	@echo "compiling the numba kernels into their cache (once; later runs load them)"
+	$(PY) -c "from smokenav.algorithms.kernels import warmup; warmup()"
 	@touch $@
 
 install: $(STAMP)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from fractions import Fraction
 
 import numpy as np
@@ -242,3 +243,18 @@ def test_tinyslam_search_recovers_a_known_offset(search) -> None:
         best, d, _ = pattern_search(m, ox, oy, res, pts, start, 0.1, 0.1, 5000)
     assert d <= scan_score(m, ox, oy, res, pts, start)
     assert abs(best[0] - true.x) < 0.05 and abs(best[1] - true.y) < 0.05 and abs(best[2] - true.theta) < 0.02
+
+
+def test_a_cold_numba_cache_is_detected(tmp_path, monkeypatch) -> None:
+    """`smokenav run` says it is compiling when the cache is cold (a first run was 37 s of silence)."""
+    import shutil
+
+    import smokenav.algorithms.kernels as kernels
+    from smokenav.algorithms.kernels import cache_is_warm, warmup
+
+    warmup()
+    assert cache_is_warm()
+    copy = tmp_path / "kernels"
+    shutil.copytree(Path(kernels.__file__).parent, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(kernels, "__file__", str(copy / "__init__.py"))
+    assert not cache_is_warm()  # no cache beside these sources

@@ -26,6 +26,23 @@ __all__ = [
 ]
 
 
+def cache_is_warm() -> bool:
+    """Whether numba's on-disk cache holds every kernel module here, newer than its source (else the next
+    :func:`warmup` compiles, which takes tens of seconds)."""
+    import re
+    from pathlib import Path
+
+    here = Path(__file__).parent
+    cache = here / "__pycache__"
+    for src in here.glob("*.py"):
+        if not re.search(r"^@njit", src.read_text(errors="replace"), flags=re.M):
+            continue
+        index = list(cache.glob(f"{src.stem}.*.nbi")) if cache.is_dir() else []
+        if not index or max(f.stat().st_mtime for f in index) < src.stat().st_mtime:
+            return False
+    return True
+
+
 def warmup() -> None:
     """Compile (or load from numba's cache) every kernel on tiny inputs, so no run times a compile."""
     import numpy as np

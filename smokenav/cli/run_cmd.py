@@ -96,6 +96,11 @@ def _run(args: argparse.Namespace) -> int:
     log = open_log(args.log, topics=topics, options=log_options(args),
                    registry=DatasetRegistry.default(args.data)).with_scan_time_shift(args.time_shift)
 
+    from smokenav.algorithms.kernels import cache_is_warm
+
+    if getattr(mcls, "warmup", None) is not None and not cache_is_warm():
+        print("smokenav: compiling the numba kernels (the first run after an install or an update; cached "
+              "from then on, `make install` warms the cache)", file=sys.stderr, flush=True)
     bar = None
     if sys.stderr.isatty():
         from tqdm import tqdm
