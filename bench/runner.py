@@ -261,9 +261,23 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
             from distributed import Client
             from distributed import as_completed as dask_completed
 
+            from .remote import pack, receive, reference_files, run_remote
+
             with Client(scheduler, timeout="30s") as client:
-                collect({client.submit(run_isolated, job, timeout, mem, pure=False, key=f"smokenav-{job['key']}"): i
-                         for i, job in todo}, dask_completed)
+                # each log once, by content: every run of it takes the same scattered object
+                blobs = {}
+                for _, job in todo:
+                    if job["log_identity"] not in blobs:
+                        blobs[job["log_identity"]] = client.scatter(pack(Path(job["log_path"])), hash=False)
+                futs = {client.submit(run_remote, job, blobs[job["log_identity"]], reference_files(job), timeout, mem,
+                                      pure=False, key=f"smokenav-{job['key']}"): (i, job) for i, job in todo}
+                for fut in dask_completed(futs):
+                    i, job = futs[fut]
+                    row = receive(job, *fut.result())
+                    rows[i] = row
+                    bar.update(row)
+                    if on_row:
+                        on_row(row)
         elif todo:
             pool = ThreadPoolExecutor(max_workers=max(1, jobs))
 

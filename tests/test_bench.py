@@ -286,6 +286,28 @@ def test_dask_gives_the_same_table_as_the_local_pool(tmp_path) -> None:
     assert set(remote["status"]) == {"ok"}
 
 
+def test_dask_workers_need_no_shared_filesystem(tmp_path) -> None:
+    """Workers in their own processes and folders get each log by content and return the run to the client:
+    nothing on the worker reads the client's paths, and the table is the local pool's."""
+    distributed = pytest.importorskip("distributed")
+    suite = load_suite(write(tmp_path, TINY))
+    local = run_suite(suite, tmp_path / "local", jobs=2, progress=False)
+    wdir = tmp_path / "worker-space"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, protocol="tcp",
+                                  host="127.0.0.1", dashboard_address=None, local_directory=str(wdir)) as cluster:
+        remote = run_suite(suite, tmp_path / "client", scheduler=cluster.scheduler_address, progress=False)
+    pd.testing.assert_frame_equal(_columns_that_must_agree(local), _columns_that_must_agree(remote))
+    assert set(remote["status"]) == {"ok"}
+    for key in remote["key"]:
+        run = tmp_path / "client" / "runs" / key
+        assert (run / "map.yaml").is_file() and (run / "metrics.json").is_file()  # returned to the client
+        logged = json.loads((run / "run.json").read_text())["log"]["path"]
+        assert str(wdir) in logged, logged  # the worker mapped its own copy of the log
+        m = json.loads((run / "metrics.json").read_text())
+        assert m["gt_map"] == local.set_index("key").loc[key, "gt_map"]  # the client's references in the row
+    assert not [d for d in (tmp_path / "client" / "runs").glob(".*") if d.is_dir()]
+
+
 def test_bench_cli_lists_suites_and_runs(capsys, tmp_path) -> None:
     assert main(["bench", "--list"]) == 0
     assert "quick" in capsys.readouterr().out
