@@ -240,7 +240,7 @@ def parse_suite(doc: Any, path: Path, stack: tuple[str, ...] = ()) -> Suite:
         includes.append(load_suite(ref, stack))
     for key in ("timeout_s", "memory_limit_mb"):
         v = doc.get(key)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or v <= 0):
+        if key in doc and (isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < float("inf")):
             raise _fail(path, key, f"must be a positive number, got {v!r}")
     if (datasets and not mappers) or (mappers and not datasets):
         raise _fail(path, "", "needs both datasets and mappers (or neither, with include)")

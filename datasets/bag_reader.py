@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 from rosbags.highlevel import AnyReader
 
-from smokenav.core.errors import DataNotFoundError, LogError, warn_log
+from smokenav.core.errors import DataNotFoundError, LogError, SmokenavError, warn_log
 from smokenav.core.geometry import Pose2D
 from smokenav.core.log import Log, LogOptions, TopicSummary
 from smokenav.core.scan import LaserScan, ScanGeometry
@@ -404,9 +404,13 @@ def open_bag(
         streams, meta = _index(path, reader, topics, options.detection_sample_scans)
         fmt = "ros2" if reader.is2 else "ros1"
         summaries = tuple(
-            TopicSummary(t, ",".join(sorted({c.msgtype for c in cs})), int(sum(c.msgcount for c in cs)))
+            TopicSummary(t, ",".join(sorted({c.msgtype for c in cs})), int(sum(int(c.msgcount) for c in cs)))
             for t, cs in sorted(meta["by_topic"].items())
         )
+    except SmokenavError:
+        raise
+    except (TypeError, ValueError, KeyError, AttributeError) as exc:  # a ROS 2 bag's metadata of the wrong types
+        raise LogError(f"malformed bag metadata ({_brief(exc)})", file=path) from None
     finally:
         reader.close()
     if not streams.scan_stamps:

@@ -22,7 +22,7 @@ from smokenav.core.scan import LaserScan, ScanGeometry
 from smokenav.core.trajectory import text_to_stamp
 
 from .bag_writer import BagWriter
-from .textlog import iter_lines
+from .textlog import check_bag_stamp, iter_lines
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,7 +45,12 @@ class _Scan:
 
 
 def _floats(tok: list[str], a: int, b: int) -> list[float]:
-    return [float(v) for v in tok[a:b]]
+    out = [float(v) for v in tok[a:b]]
+    if len(out) != b - a:
+        raise ValueError(f"expected {b - a} numbers from column {a + 1}, found {len(out)}")
+    if not all(math.isfinite(v) for v in out):
+        raise ValueError("non-finite pose or geometry value")
+    return out
 
 
 def _parse_flaser(tok: list[str], opts: CarmenOptions) -> _Scan:
@@ -54,7 +59,7 @@ def _parse_flaser(tok: list[str], opts: CarmenOptions) -> _Scan:
     if r.size != n:
         raise ValueError(f"{n} readings declared, {r.size} present")
     x, y, th, ox, oy, oth = _floats(tok, 2 + n, 8 + n)
-    stamp = text_to_stamp(tok[8 + n])
+    stamp = check_bag_stamp(text_to_stamp(tok[8 + n]))
     g = ScanGeometry(n, -opts.fov / 2.0, opts.fov / max(n - 1, 1), opts.range_min, opts.range_max,
                      frame_id=opts.laser_frame)
     return _Scan(stamp, r, g, Pose2D(x, y, th), Pose2D(ox, oy, oth))
@@ -77,13 +82,13 @@ def _parse_laser_block(tok: list[str], opts: CarmenOptions) -> tuple[ScanGeometr
 def _parse_robotlaser(tok: list[str], opts: CarmenOptions) -> _Scan:
     g, r, k = _parse_laser_block(tok, opts)
     lx, ly, lth, rx, ry, rth = _floats(tok, k, k + 6)
-    stamp = text_to_stamp(tok[k + 11])
+    stamp = check_bag_stamp(text_to_stamp(tok[k + 11]))
     return _Scan(stamp, r, g, Pose2D(lx, ly, lth), Pose2D(rx, ry, rth))
 
 
 def _parse_rawlaser(tok: list[str], opts: CarmenOptions) -> _Scan:
     g, r, k = _parse_laser_block(tok, opts)
-    return _Scan(text_to_stamp(tok[k]), r, g, None, None)
+    return _Scan(check_bag_stamp(text_to_stamp(tok[k])), r, g, None, None)
 
 
 _SCAN_PARSERS: dict[str, Callable[[list[str], CarmenOptions], _Scan]] = {
@@ -116,7 +121,7 @@ def import_carmen(src: str | Path, out: str | Path, opts: CarmenOptions = Carmen
                 scans.append(_SCAN_PARSERS[kind](tok, opts))
             elif kind == "ODOM":
                 x, y, th, tv, rv = _floats(tok, 1, 6)
-                odom.append((text_to_stamp(tok[7]), Pose2D(x, y, th), tv, rv))
+                odom.append((check_bag_stamp(text_to_stamp(tok[7])), Pose2D(x, y, th), tv, rv))
             else:
                 skipped[kind] = skipped.get(kind, 0) + 1
         except (ValueError, IndexError) as exc:

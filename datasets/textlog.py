@@ -11,6 +11,16 @@ from pathlib import Path
 from smokenav.core.errors import DataNotFoundError, LogError
 
 
+BAG_STAMP_MAX_NS = 2**31 * 10**9  # ROS 2's Time has int32 seconds (ROS 1's uint32): both hold [0, 2^31) s
+
+
+def check_bag_stamp(ns: int) -> int:
+    """``ns``, or ValueError if a bag cannot hold it (negative, or past 2038)."""
+    if not 0 <= ns < BAG_STAMP_MAX_NS:
+        raise ValueError(f"time stamp {ns / 1e9:.9g} s is outside what a bag holds (0 to 2^31 s)")
+    return ns
+
+
 def iter_lines(path: Path) -> Iterator[tuple[int, str]]:
     """(line number, text) of a plain or .gz text file, with one-line errors."""
     if not path.exists():

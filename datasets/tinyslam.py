@@ -24,7 +24,7 @@ from smokenav.core.geometry import Pose2D, wrap_angle
 from smokenav.core.scan import LaserScan, ScanGeometry
 
 from .bag_writer import BagWriter
-from .textlog import iter_lines
+from .textlog import check_bag_stamp, iter_lines
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,6 +74,12 @@ def import_tinyslam(src: str | Path, out: str | Path, opts: TinySlamOptions = Ti
             raise LogError(f"line {lineno}: not an integer", file=src) from None
         if (mm < 0).any():
             raise LogError(f"line {lineno}: negative range", file=src, field="ranges")
+        if max(abs(left), abs(right)) >= 2**53:
+            raise LogError(f"line {lineno}: wheel count out of range", file=src, field="odometry")
+        try:
+            check_bag_stamp(stamp_us * 1000)
+        except ValueError as exc:
+            raise LogError(f"line {lineno}: {exc}", file=src, field="stamp") from None
         rows.append((stamp_us * 1000, left, right, (mm / 1000.0).astype(np.float32)))
     if not rows:
         raise LogError("no scans", file=src)

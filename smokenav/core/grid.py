@@ -163,8 +163,11 @@ class OccupancyGrid:
             negate = bool(int(meta.get("negate", 0)))
         except (TypeError, ValueError):
             raise LogError("malformed number in map YAML", file=yp) from None
-        if len(origin) != 3 or not res > 0:
-            raise LogError("origin must be [x, y, yaw] and resolution > 0", file=yp, field="origin")
+        if len(origin) != 3 or not all(math.isfinite(v) for v in origin):
+            raise LogError("origin must be [x, y, yaw], finite", file=yp, field="origin")
+        if not (res > 0 and math.isfinite(res)):
+            raise LogError(f"resolution must be a positive finite number of m per cell, got {res}", file=yp,
+                           field="resolution")
         mode = str(meta.get("mode", "trinary"))
         img_path = Path(str(meta["image"]))
         if not img_path.is_absolute():
@@ -205,9 +208,15 @@ def read_image(path: Path) -> NDArray[np.uint8 | np.uint16]:
             m = _PNM_TOKEN.match(data, pos)
             if m is None:
                 raise LogError("truncated PGM header", file=path)
-            vals.append(int(m.group(1)))
+            try:
+                vals.append(int(m.group(1)))
+            except ValueError:
+                raise LogError("malformed PGM header (width, height and maximum must be integers)",
+                               file=path) from None
             pos = m.end()
         w, h, maxval = vals
+        if w < 0 or h < 0 or not 0 < maxval <= 65535:
+            raise LogError(f"malformed PGM header ({w} x {h}, maximum {maxval})", file=path)
         if data[:2] == b"P5":
             pos += 1  # single whitespace after maxval
             dtype = np.dtype(">u2") if maxval > 255 else np.dtype(np.uint8)

@@ -28,11 +28,18 @@ def stamp_to_text(ns: int) -> str:
     return f"{sign}{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}"
 
 
+INT64_MAX = 2**63 - 1
+
+
 def text_to_stamp(text: str) -> int:
-    """Parse seconds (decimal or exponent notation) to integer nanoseconds."""
+    """Parse seconds (decimal or exponent notation) to integer nanoseconds; ValueError for anything else,
+    including a time that does not fit 64-bit nanoseconds."""
     t = text.strip()
     if "e" in t.lower():
-        return round(float(t) * 1e9)
+        v = float(t) * 1e9
+        if not math.isfinite(v) or abs(v) > INT64_MAX:
+            raise ValueError(f"not a time stamp: {text!r}")
+        return round(v)
     neg = t.startswith("-")
     t = t.lstrip("+-")
     whole, _, frac = t.partition(".")
@@ -42,6 +49,8 @@ def text_to_stamp(text: str) -> int:
     ns = int(whole or "0") * 1_000_000_000 + int(frac9)
     if len(frac) > 9 and int(frac[9]) >= 5:
         ns += 1
+    if ns > INT64_MAX:
+        raise ValueError(f"time stamp out of range: {text!r}")
     return -ns if neg else ns
 
 
