@@ -2,7 +2,7 @@
 file is ever modified. Each starts from a valid file and mutates it: bytes flipped, cut short, lines dropped,
 duplicated or swapped, tokens replaced by other text (numbers, words, NaN, huge values, nothing).
 
-Examples per property: FUZZ_EXAMPLES (default 40); ``HYPOTHESIS_PROFILE=long`` runs 14,000 each (by hand; with tests/test_fuzz.py over 10^5 in all).
+Examples per property: FUZZ_EXAMPLES (default 40, or 14,000 under ``HYPOTHESIS_PROFILE=long``, run by hand).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from smokenav.core.errors import SmokenavError
 
 LONG = os.environ.get("HYPOTHESIS_PROFILE") == "long"
-EXAMPLES = 14_000 if LONG else int(os.environ.get("FUZZ_EXAMPLES", "40"))
+EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "14000" if LONG else "40"))
 fuzz = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 tokens = st.one_of(st.sampled_from(["", "nan", "inf", "-inf", "1e309", "-0", "0", "1", "-1", "999999999999",
