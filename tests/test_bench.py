@@ -524,3 +524,46 @@ def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(
     assert out.returncode == 0, out.stderr
     table = pd.read_csv(res / "results.csv")
     assert len(table) == 4 and set(table["status"]) == {"ok"}
+
+
+def test_two_benches_on_one_results_folder_map_each_run_once(tmp_path, monkeypatch) -> None:
+    """A restart (or a second bench) beside a live worker ran the same job again. One lock per run key: the
+    second waits and takes the first's result."""
+    site = tmp_path / "site"
+    pkg = site / "countbench"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text(textwrap.dedent("""
+        import os, time
+        from smokenav.algorithms.odometry import OdometryMapper
+
+        class Counted(OdometryMapper):
+            name = "counted"
+            def __init__(self, *a, **k):
+                super().__init__(*a, **k)
+                with open(os.environ["COUNT_FILE"], "a") as f:
+                    f.write("mapped\\n")
+                time.sleep(2.0)  # long enough for the second bench to reach the same run
+    """))
+    dist = site / "countbench-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: countbench\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[smokenav.mappers]\ncounted = countbench:Counted\n")
+    count = tmp_path / "count.txt"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")])),
+           "COUNT_FILE": str(count)}
+    path = write(tmp_path, """
+        name: twice
+        datasets:
+          - {label: a1, log: "sim:mrl-arena:1"}
+          - {label: a2, log: "sim:mrl-arena:2"}
+        mappers: [counted]
+        metrics: [trajectory]
+    """)
+    res = tmp_path / "res"
+    cmd = [sys.executable, "-m", "smokenav.cli.main", "bench", str(path), "-o", str(res), "--jobs", "2"]
+    a = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    b = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    assert a.wait(timeout=300) == 0 and b.wait(timeout=300) == 0, (a.stderr.read(), b.stderr.read())
+    assert count.read_text().count("mapped") == 2  # two runs, each mapped once
+    table = pd.read_csv(res / "results.csv")
+    assert len(table) == 2 and set(table["status"]) == {"ok"}
