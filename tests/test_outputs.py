@@ -146,3 +146,11 @@ def test_graph_optimize_and_bench_refuse_their_inputs(tmp_path: Path, capsys: py
     _one_line_error(capsys, "not a folder")
     assert main(["report", str(tmp_path), "-o", str(tmp_path / "r")]) == 2
     _one_line_error(capsys, "results.csv")
+
+
+def test_run_reports_progress_in_plain_lines_off_a_terminal(tmp_path: Path, bag: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "odometry", str(bag), "-o", str(tmp_path / "r")]) == 0
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.startswith("odometry: ") and "scans, ETA" in ln]
+    assert len(lines) >= 5 and lines[0].startswith("odometry: 2/20 scans"), err

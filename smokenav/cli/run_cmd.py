@@ -107,11 +107,19 @@ def _run(args: argparse.Namespace) -> int:
 
         bar = tqdm(total=len(log), unit="scan", desc=args.mapper, file=sys.stderr, leave=False)
     last = [0]
+    import time
+
+    t0 = time.monotonic()
+    every = max(1, len(log) // 10)  # not a terminal (a log file, CI): a plain line each tenth of the log
 
     def tick(k: int) -> None:
         if bar is not None and (k - last[0] >= 50 or k == len(log)):
             bar.update(k - last[0])
             last[0] = k
+        elif bar is None and not args.json and (k % every == 0 and k < len(log)):
+            rest = (time.monotonic() - t0) / k * (len(log) - k)
+            print(f"{args.mapper}: {k}/{len(log)} scans, ETA {int(rest // 60)}m{int(rest % 60):02d}s",
+                  file=sys.stderr, flush=True)
 
     try:
         result = run_mapper(log, mapper, args.seed, filters, on_frame=tick)
