@@ -172,7 +172,7 @@ def _stage(path: Path, where: str, item: Any) -> StageEntry:
         raise _fail(path, where, f"expected a name or a mapping, got {type(item).__name__}")
     unknown = set(item) - {"name", "label", "params", "preset"}
     if unknown:
-        raise _fail(path, where, f"unknown key {sorted(unknown)[0]!r} (keys: name, label, params, preset)")
+        raise _fail(path, where, f"unknown key {sorted(unknown, key=str)[0]!r} (keys: name, label, params, preset)")
     preset = item.get("preset") or ""
     if not isinstance(preset, str):
         raise _fail(path, where, "preset must be a name")
@@ -205,7 +205,7 @@ def parse_suite(doc: Any, path: Path, stack: tuple[str, ...] = ()) -> Suite:
         raise _fail(path, "", "a suite is a mapping at the top level")
     unknown = set(doc) - SUITE_KEYS
     if unknown:
-        raise _fail(path, "", f"unknown key {sorted(unknown)[0]!r} (keys: {', '.join(sorted(SUITE_KEYS))})")
+        raise _fail(path, "", f"unknown key {sorted(unknown, key=str)[0]!r} (keys: {', '.join(sorted(SUITE_KEYS))})")
     datasets = []
     for i, d in enumerate(_list(path, doc, "datasets")):
         if isinstance(d, str):
@@ -214,7 +214,7 @@ def parse_suite(doc: Any, path: Path, stack: tuple[str, ...] = ()) -> Suite:
             bad = set(d) - {"label", "log"}
             if bad or not isinstance(d.get("log"), str):
                 raise _fail(path, f"datasets[{i}]", "expected {log: ..., label: ...}" +
-                            (f"; unknown key {sorted(bad)[0]!r}" if bad else ""))
+                            (f"; unknown key {sorted(bad, key=str)[0]!r}" if bad else ""))
             datasets.append(DatasetEntry(str(d.get("label") or d["log"]), d["log"]))
         else:
             raise _fail(path, f"datasets[{i}]", f"expected a log or a mapping, got {type(d).__name__}")

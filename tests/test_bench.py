@@ -73,6 +73,11 @@ def test_the_robustness_suite_spans_worlds_lasers_and_odometry_levels() -> None:
     ({"datasets": ["a"]}, "needs both datasets and mappers"),
     ({"datasets": ["a"], "mappers": ["m"], "timeout_s": -1}, "timeout_s: must be a positive number"),
     ({"datasets": ["a"], "mappers": [{"name": "m", "params": {"x": [1]}}]}, "params.x: must be a number"),
+    # found by fuzzing: keys of mixed types (YAML reads `1,5` as a key 1) made the message a TypeError
+    ({"datasets": [{"label": "a", 1: "x", "log": "b"}], "mappers": ["m"]}, "unknown key 1"),
+    ({"datasets": ["a"], "mappers": [{"name": "m", 5: "h", "label": "x"}]}, "unknown key 5"),
+    ({"datasets": ["a"], "mappers": ["m"], 7: 1, "seedz": 2}, "unknown key 7"),
+    ({"datasets": ["a"], "mappers": ["m"], "timeout_s": None}, "timeout_s: must be a positive number"),
 ])
 def test_schema_errors_name_the_file_and_the_entry(doc, needle) -> None:
     with pytest.raises(SuiteError) as info:
