@@ -71,19 +71,6 @@ def prepare_log(ref: str, results: Path, data_root: str | None = None) -> Prepar
         return PreparedLog(None, "", reason=str(exc))
 
 
-def _interrupting() -> bool:
-    """True while a KeyboardInterrupt is propagating: then the workers are killed before the pool is waited on."""
-    import sys
-
-    exc = sys.exc_info()[1]
-    if isinstance(exc, KeyboardInterrupt):
-        from .isolate import kill_all
-
-        kill_all()
-        return True
-    return False
-
-
 def references(pl: PreparedLog, results: Path) -> list[str]:
     """The identities of the files a run is scored against (ground-truth map, truth, relations)."""
     out = []
@@ -204,6 +191,8 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
     todo: list[tuple[int, dict[str, Any]]] = []
     rescore: list[tuple[int, Path, RunSpec, PreparedLog, str]] = []  # mapped, but scored by other code or metrics
     scoring = scoring_version()
+    refs = {ref: tuple(references(pl, results)) for ref, pl in logs.items()}  # once per log, not per run
+    plugin_ids: dict[tuple[str, str], str] = {}
     for i, s in enumerate(specs):
         pl = logs[s.dataset.log]
         if pl.log_path is None:
@@ -212,12 +201,15 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
         mp, merr = resolved_params("mapper", s.mapper.name, s.mapper.params_dict(), s.mapper.preset)
         fres = [resolved_params("filter", f.name, f.params_dict(), f.preset) for f in s.filters]
         fps = [fp for fp, _ in fres]
-        plugins = tuple(plugin_identity(kind, name) for kind, name in
-                        [("mapper", s.mapper.name)] + [("filter", f.name) for f in s.filters])
+        stages = [("mapper", s.mapper.name)] + [("filter", f.name) for f in s.filters]
+        for st in stages:
+            if st not in plugin_ids:
+                plugin_ids[st] = plugin_identity(*st)
+        plugins = tuple(plugin_ids[st] for st in stages)
         key = run_key(pl.identity, s.mapper.name, mp if mp is not None else {"unresolved": s.mapper.params_dict()},
                       [(f.name, fp if fp is not None else {"unresolved": f.params_dict()})
                        for f, fp in zip(s.filters, fps, strict=True)], s.seed, realtime=realtime, plugins=plugins)
-        ekey = eval_key(key, s.metrics, tuple(references(pl, results)), scoring)
+        ekey = eval_key(key, s.metrics, refs[s.dataset.log], scoring)
         final = runs_dir / key
         if (final / "status.json").exists():
             status = json.loads((final / "status.json").read_text()).get("status")
@@ -287,9 +279,15 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
 
             try:
                 collect({pool.submit(started, job): i for i, job in todo}, as_completed)
-            finally:
-                # on Ctrl-C the workers are killed first, so the threads that watch them return at once
-                pool.shutdown(wait=not _interrupting(), cancel_futures=True)
+            except BaseException:
+                # Ctrl-C (or a failure here): kill the workers first, so the threads that watch them return at
+                # once, instead of waiting on the pool for runs that would go on to their timeout
+                from .isolate import kill_all
+
+                kill_all()
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
     except KeyboardInterrupt:
         from .isolate import kill_all
 
