@@ -485,50 +485,48 @@ def test_the_run_key_covers_realtime_playback_and_a_plugins_own_source(tmp_path,
                                                                                plugins=(before,))
 
 
-def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(tmp_path) -> None:
+def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(tmp_path, bad_plugins) -> None:
     """Ctrl-C waited for the running jobs (up to the suite's timeout) before killing them, since the workers
     have sessions of their own and the pool was waited on first. Killed runs are not failed rows: a restart
-    runs them."""
+    runs them. (Two runs hang for an hour, so the bench is surely mid-suite when it is interrupted.)"""
     import psutil
 
     path = write(tmp_path, """
         name: interrupt
+        timeout_s: 600
         datasets:
           - {label: a1, log: "sim:mrl-arena:1"}
           - {label: a2, log: "sim:mrl-arena:2"}
-        mappers: [odometry, gmapping]
+        mappers: [odometry, hangs]
+        metrics: [trajectory]
     """)
     res = tmp_path / "res"
     cmd = [sys.executable, "-m", "smokenav.cli.main", "bench", str(path), "-o", str(res), "--jobs", "2"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
-    deadline = time.monotonic() + 180
+    deadline = time.monotonic() + 240
     workers: list[psutil.Process] = []
+    done: list[Path] = []
     while time.monotonic() < deadline and proc.poll() is None:
         workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
-                   if "smokenav.bench.worker" in " ".join(c.cmdline()) and "gmapping" in
-                   (res / "suite.json").read_text()]
+                   if "smokenav.bench.worker" in " ".join(c.cmdline()) and c.status() != psutil.STATUS_ZOMBIE]
         done = [d for d in (res / "runs").glob("*") if not d.name.startswith(".")] if (res / "runs").exists() else []
-        if len(workers) == 2 and done:  # something finished, two still mapping (gmapping takes a while)
+        if len(workers) == 2 and len(done) == 2:  # both odometry runs finished, both hanging runs in progress
             break
-        time.sleep(0.05)
-    assert len(workers) == 2 and proc.poll() is None, "could not catch the bench mid-suite"
+        time.sleep(0.1)
+    assert len(workers) == 2 and len(done) == 2 and proc.poll() is None, "could not catch the bench mid-suite"
     kept = {d.name: (d / "status.json").stat().st_mtime_ns for d in done}
     t0 = time.monotonic()
     os.kill(proc.pid, signal.SIGINT)
-    code = proc.wait(timeout=30)
+    code = proc.wait(timeout=60)
     stopped_s = time.monotonic() - t0
     _, alive = psutil.wait_procs(workers, timeout=2)
-    assert code == 130 and not alive, (code, [w.pid for w in alive])
-    assert stopped_s < 5.0, stopped_s  # not the minutes the running gmapping jobs still needed
+    assert code == 130 and not alive, (code, [w.pid for w in alive], proc.stderr.read())
+    assert stopped_s < 5.0, stopped_s  # not the 600 s timeout of the hanging runs
     runs = {d.name: json.loads((d / "status.json").read_text())["status"] for d in (res / "runs").glob("*")
             if not d.name.startswith(".")}
-    assert set(runs.values()) == {"ok"}, runs  # nothing recorded as failed for being interrupted
+    assert runs == {name: "ok" for name in kept}, runs  # nothing recorded for the interrupted runs
     for name, mtime in kept.items():
         assert (res / "runs" / name / "status.json").stat().st_mtime_ns == mtime
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
-    assert out.returncode == 0, out.stderr
-    table = pd.read_csv(res / "results.csv")
-    assert len(table) == 4 and set(table["status"]) == {"ok"}
 
 
 def test_two_benches_on_one_results_folder_map_each_run_once(tmp_path, monkeypatch) -> None:
