@@ -485,6 +485,16 @@ def test_the_run_key_covers_realtime_playback_and_a_plugins_own_source(tmp_path,
                                                                                plugins=(before,))
 
 
+def _live_worker(c) -> bool:
+    """A bench worker that is running (a child may exit between being listed and being asked)."""
+    import psutil
+
+    try:
+        return "smokenav.bench.worker" in " ".join(c.cmdline()) and c.status() != psutil.STATUS_ZOMBIE
+    except psutil.Error:
+        return False
+
+
 def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(tmp_path, bad_plugins) -> None:
     """Ctrl-C waited for the running jobs (up to the suite's timeout) before killing them, since the workers
     have sessions of their own and the pool was waited on first. Killed runs are not failed rows: a restart
@@ -507,8 +517,7 @@ def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(
     workers: list[psutil.Process] = []
     done: list[Path] = []
     while time.monotonic() < deadline and proc.poll() is None:
-        workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
-                   if "smokenav.bench.worker" in " ".join(c.cmdline()) and c.status() != psutil.STATUS_ZOMBIE]
+        workers = [c for c in psutil.Process(proc.pid).children(recursive=True) if _live_worker(c)]
         done = [d for d in (res / "runs").glob("*") if not d.name.startswith(".")] if (res / "runs").exists() else []
         if len(workers) == 2 and len(done) == 2:  # both odometry runs finished, both hanging runs in progress
             break
