@@ -82,6 +82,11 @@ class GraphMapperParams:
                                    "take the variance-weighted mean of the match's and the odometry's position, "
                                    "the match's variance from its surface normals and the odometry's learned "
                                    "online")
+    ambiguity_fusion: bool = param(False, "where the match's response leaves its position ambiguous (flat, a ridge "
+                                   "along a corridor, or a second peak: its response-weighted covariance, Olson "
+                                   "2009, spread along one axis), take the variance-weighted mean of the match's "
+                                   "and the odometry's position along that axis, the odometry's variance learned "
+                                   "online")
     ignore_unseen: bool = param(False, "points of a scan that no scan it is matched against observed (beyond their "
                                 "range, in their no-return gaps, outside their field of view) do not vote in the "
                                 "match: they would pull it towards wherever they land on mapped surfaces, and in "
@@ -121,7 +126,7 @@ class GraphMapperParams:
             Penalties(self.distance_variance_penalty, self.angle_variance_penalty, self.minimum_distance_penalty,
                       self.minimum_angle_penalty, self.coarse_search_angle_offset, self.coarse_angle_resolution,
                       self.fine_search_angle_offset), self.loop_gate_chi2, self.weak_axis_fusion,
-            self.ignore_unseen, self.surface_incidence)
+            self.ignore_unseen, self.surface_incidence, self.ambiguity_fusion)
 
 
 class GraphMapper:

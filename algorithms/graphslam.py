@@ -59,6 +59,7 @@ class FrontEndSettings:
     weak_axis_fusion: bool = False  # fuse the match with the odometry along the scan's weak axis by their variances
     ignore_unseen: bool = False  # points of a scan that no reference scan observed do not vote in its match
     surface_incidence: float = 0.0  # rad: reference hits are joined into surfaces seen down to this incidence (0: off)
+    ambiguity_fusion: bool = False  # fuse the match with the odometry along its response's widest axis by their variances
 
 
 PRIOR_VAR_T = 0.05**2  # m^2 per unit of motion: the odometry's noise before it is learned (poor wheels: 5 %)
@@ -240,10 +241,11 @@ class GraphFrontEnd:
         # a loop candidate's guess may be metres off: what its chain saw is judged only near the pose
         # and its thresholds are open_karto's, set on bare hits: it matches against them
         seen = None if loop else self._seen(local, guess, nodes)
+        spread = penalize and self.s.ambiguity_fusion
         if seen is None:
-            return matcher.match(local, guess, self._refs(nodes, guess[:2], loop), penalize, refine)
+            return matcher.match(local, guess, self._refs(nodes, guess[:2], loop), penalize, refine, spread=spread)
         return matcher.match(local[seen], guess, self._refs(nodes, guess[:2]), penalize, refine,
-                             total_points=local.shape[0])
+                             total_points=local.shape[0], spread=spread)
 
     def _seen(self, local: NDArray[np.float64], guess: NDArray[np.float64], nodes: list[int]
               ) -> NDArray[np.bool_] | None:
@@ -351,7 +353,7 @@ class GraphFrontEnd:
         geometry = self._geometry(local)
         # the gate learns the odometry's noise from the raw match: fused, it would learn its own prediction back
         self.gate.add(_between(prev, m.pose), _rotate_cov(m.covariance, float(prev[2])), odometry, geometry)
-        weak = self._weak_axis(geometry, odometry) if odometry is not None else None
+        weak = self._weak_axis(geometry, m, odometry) if odometry is not None else None
         if weak is not None:
             assert odometry is not None
             m = _odometry_along(m, self._odometric(prev, odometry), *weak)
@@ -394,15 +396,16 @@ class GraphFrontEnd:
             self._fill_key = key
         assert self._fill is not None
         seen = self._seen(local, guess, self.running)
+        spread = odometric and self.s.ambiguity_fusion
         if seen is None:
-            m = self.seq.match(local, guess, None, True, True, prepared=self._fill)
+            m = self.seq.match(local, guess, None, True, True, prepared=self._fill, spread=spread)
         else:
             m = self.seq.match(local[seen], guess, None, True, True, prepared=self._fill,
-                               total_points=local.shape[0])
+                               total_points=local.shape[0], spread=spread)
         if odometric:  # ``guess`` is then the odometry's: see add_scan
             last = g.poses[len(g) - 1]
             inc = _between(last, guess)
-            weak = self._weak_axis(self._geometry(local), inc)
+            weak = self._weak_axis(self._geometry(local), m, inc)
             if weak is not None:
                 m = _odometry_along(m, self._odometric(last, inc), *weak)
         return m.pose
@@ -417,16 +420,36 @@ class GraphFrontEnd:
         return d.weak_axis, weak_axis_variance(d, max(self.s.sequential.resolution,
                                                       self.s.sequential.smear_deviation))
 
-    def _weak_axis(self, geometry: tuple[NDArray[np.float64], float] | None, odometry: NDArray[np.float64]
-                   ) -> tuple[NDArray[np.float64], float] | None:
+    def _ambiguity(self, m: Match) -> tuple[NDArray[np.float64], float] | None:
+        """The axis (base frame) along which the scan alone leaves the match open, and the match's variance
+        there: the major eigenvector and eigenvalue of its unpenalised response's spread
+        (:meth:`.CorrelativeMatcher._spread`). Ambiguous means flat within ``AMBIGUITY_WINDOW`` over at least
+        half the search window along that axis (a variance of at least that of a uniform spread over half the
+        window): a featureless corridor's axis, or two peaks as high as each other. None where it is not, or
+        where the fusion is off."""
+        if not self.s.ambiguity_fusion or m.spread is None:
+            return None
+        w, v = np.linalg.eigh(m.spread)
+        half = 0.5 * self.s.sequential.dimension
+        if w[1] < half * half / 12.0:
+            return None
+        c, s = math.cos(float(m.pose[2])), math.sin(float(m.pose[2]))
+        ax, ay = float(v[0, 1]), float(v[1, 1])
+        return np.array([c * ax + s * ay, -s * ax + c * ay]), float(w[1])
+
+    def _weak_axis(self, geometry: tuple[NDArray[np.float64], float] | None, m: Match,
+                   odometry: NDArray[np.float64]) -> tuple[NDArray[np.float64], float] | None:
         """The weak axis and the weight of the match along it against the odometric increment ``odometry``, by
         their variances (the odometry's learned online, ``PRIOR_VAR_T`` per unit of motion until it is); None
-        where the fusion is off or the match is at least as precise as the odometry along the axis."""
-        if geometry is None:
+        where both fusions are off or the match is at least as precise as the odometry along its axes. The axis
+        comes from the scan's surfaces (``weak_axis_fusion``) or the match's response (``ambiguity_fusion``);
+        with both on, the one where the match earns the least weight."""
+        axes = [a for a in (geometry, self._ambiguity(m)) if a is not None]
+        if not axes:
             return None
         noise = self.gate.noise()
-        axis, var_m = geometry
         var_o = (noise.var_t if noise is not None else PRIOR_VAR_T) * motion_units(odometry)
+        axis, var_m = max(axes, key=lambda a: a[1])
         w = var_o / (var_o + var_m)
         if w > MATCH_WEIGHT_KEPT:
             return None

@@ -21,6 +21,7 @@ from .kernels.correlative import correlate, correlate_pruned, fill_grid, smear_k
 MAX_VARIANCE = 500.0
 COVARIANCE_WINDOW = 0.1  # responses within this of the best shape the covariance (open_karto)
 PRUNE_BLOCK = 8  # positions per side of a branch-and-bound block
+AMBIGUITY_WINDOW = 0.01  # the scan cannot tell apart positions whose unpenalised responses differ by less
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,6 +59,7 @@ class Match:
     pose: NDArray[np.float64]  # (3,) sensor pose in the map frame
     covariance: NDArray[np.float64]  # (3, 3), map frame
     response: float  # best response in [0, 1]
+    spread: NDArray[np.float64] | None = None  # (2, 2) map frame: see CorrelativeMatcher.match(spread=True)
 
 
 class CorrelativeMatcher:
@@ -110,10 +112,11 @@ class CorrelativeMatcher:
 
     def match(self, local: NDArray[np.float64], guess: NDArray[np.float64], ref: NDArray[np.float64] | None,
               penalize: bool = True, refine: bool = True, prepared: PreparedGrid | None = None,
-              total_points: int = 0) -> Match:
+              total_points: int = 0, spread: bool = False) -> Match:
         """Best pose of the points ``local`` (sensor frame, (N, 2)) near ``guess`` against ``ref`` (map frame),
         or against a ``prepared`` grid. ``total_points`` (if more than N) is the size of the scan that ``local``
-        was taken from: the response stays the mean over the whole scan, the points left out scoring nothing."""
+        was taken from: the response stays the mean over the whole scan, the points left out scoring nothing.
+        ``spread`` also gives the positions the scan alone cannot tell apart (:meth:`_spread`)."""
         guess = np.asarray(guess, dtype=np.float64)
         no_ref = prepared.empty if prepared is not None else (ref is None or ref.shape[0] == 0)
         if local.shape[0] == 0 or no_ref:
@@ -152,7 +155,35 @@ class CorrelativeMatcher:
                 fr *= scale
             best, mean = self._best(fr, centre, res, fine_angles, 1)
             cov[2, 2] = self._angular_variance(fr, best, mean, centre, fine_angles, res)
-        return Match(mean, cov, min(best, 1.0))
+        amb = self._spread(grid, ox, oy, local, mean, cov, scale) if spread else None
+        return Match(mean, cov, min(best, 1.0), amb)
+
+    def _spread(self, grid: NDArray[np.uint8], ox: float, oy: float, local: NDArray[np.float64],
+                best: NDArray[np.float64], cov: NDArray[np.float64], scale: float) -> NDArray[np.float64]:
+        """Variance (m²) of the match along the major axis u of its covariance, as the scan alone sees it,
+        times uuᵀ (map frame). The response without the odometry penalty (the prior, which is what shapes a
+        featureless corridor's response) is profiled along the line best + t·u over the search window, every
+        cell of the grid; the positions within ``AMBIGUITY_WINDOW`` of the profile's best, weighted by their
+        response, give the variance: the part of the match that Zhang, Kaess & Singh (2016) call degenerate.
+        A sharp match leaves a cell or two; a featureless corridor the whole window along its axis; a second
+        peak as high as the first, both. The profile runs along the exact line, not the coarse search grid, so
+        a corridor at any angle is seen as flat."""
+        w, v = np.linalg.eigh(0.5 * (cov[:2, :2] + cov[:2, :2].T))
+        u = v[:, 1]
+        res = self.space.resolution
+        t = res * np.arange(-self.half_cells, self.half_cells + 1)
+        zero = np.zeros(1)
+        prof = np.array([correlate(grid, ox, oy, res, local, float(best[0] + ti * u[0]), float(best[1] + ti * u[1]),
+                                   float(best[2]), 0, 1, zero, False, 1.0, 1.0, 0.0, 0.0)[0, 0, 0] for ti in t])
+        prof *= scale  # the mean over the whole scan, as the response is
+        top = float(prof.max())
+        if top <= 0.0:
+            return np.diag([MAX_VARIANCE, MAX_VARIANCE])
+        wt = np.where(prof >= top - AMBIGUITY_WINDOW, prof, 0.0)
+        wt /= wt.sum()
+        mt = float((wt * t).sum())
+        var = float((wt * (t - mt) ** 2).sum())
+        return var * np.outer(u, u)
 
     @staticmethod
     def _best(resp: NDArray[np.float64], centre: NDArray[np.float64], step: float, angles: NDArray[np.float64],

@@ -136,12 +136,24 @@ def test_a_suite_runs_resumes_and_reports(tmp_path, capsys) -> None:
     assert (tmp_path / "rep" / "tables" / "cpu_load.tex").read_text().lstrip().startswith("\\begin{table}")
 
 
+def _plugin_site(root: Path, package: str, source: str, entry_points: dict[str, str]) -> Path:
+    """A folder holding one importable plugin package and its distribution metadata (``smokenav.mappers``
+    entry points ``name = package:Class``), to put on sys.path or PYTHONPATH."""
+    site = root / "site"
+    pkg = site / package
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text(textwrap.dedent(source))
+    dist = site / f"{package}-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {package}\nVersion: 0.1\n")
+    lines = "".join(f"{name} = {package}:{cls}\n" for name, cls in entry_points.items())
+    (dist / "entry_points.txt").write_text("[smokenav.mappers]\n" + lines)
+    return site
+
+
 @pytest.fixture()
 def bad_plugins(tmp_path, monkeypatch):
-    site = tmp_path / "site"
-    pkg = site / "fakebench"
-    pkg.mkdir(parents=True)
-    (pkg / "__init__.py").write_text(textwrap.dedent("""
+    site = _plugin_site(tmp_path, "fakebench", """
         import os, signal, time
         import numpy as np
         from smokenav.algorithms.odometry import OdometryMapper
@@ -173,13 +185,8 @@ def bad_plugins(tmp_path, monkeypatch):
                 if frame.index == 5:
                     os.kill(os.getpid(), signal.SIGSEGV)
                 return super().process(frame)
-    """))
-    dist = site / "fakebench-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: fakebench\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text(
-        "[smokenav.mappers]\nraises = fakebench:Raises\nhangs = fakebench:Hangs\nleaks = fakebench:Leaks\n"
-        "segfaults = fakebench:Segfaults\nbroken = fakebench:DoesNotExist\n")
+    """, {"raises": "Raises", "hangs": "Hangs", "leaks": "Leaks", "segfaults": "Segfaults",
+          "broken": "DoesNotExist"})
     monkeypatch.syspath_prepend(str(site))
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")])))
     import smokenav.algorithms.plugins as plugins
@@ -541,10 +548,7 @@ def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(
 def test_two_benches_on_one_results_folder_map_each_run_once(tmp_path, monkeypatch) -> None:
     """A restart (or a second bench) beside a live worker ran the same job again. One lock per run key: the
     second waits and takes the first's result."""
-    site = tmp_path / "site"
-    pkg = site / "countbench"
-    pkg.mkdir(parents=True)
-    (pkg / "__init__.py").write_text(textwrap.dedent("""
+    site = _plugin_site(tmp_path, "countbench", """
         import os, time
         from smokenav.algorithms.odometry import OdometryMapper
 
@@ -555,11 +559,7 @@ def test_two_benches_on_one_results_folder_map_each_run_once(tmp_path, monkeypat
                 with open(os.environ["COUNT_FILE"], "a") as f:
                     f.write("mapped\\n")
                 time.sleep(2.0)  # long enough for the second bench to reach the same run
-    """))
-    dist = site / "countbench-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: countbench\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[smokenav.mappers]\ncounted = countbench:Counted\n")
+    """, {"counted": "Counted"})
     count = tmp_path / "count.txt"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")])),
            "COUNT_FILE": str(count)}

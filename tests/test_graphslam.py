@@ -97,6 +97,74 @@ def test_covariance_is_larger_along_a_corridor_than_across_it() -> None:
     assert res.covariance[0, 0] > 5 * res.covariance[1, 1]
 
 
+def _ambiguity_front_end():
+    from dataclasses import replace
+
+    from smokenav.algorithms.graphslam import GraphFrontEnd
+    from smokenav.algorithms.karto import SpaBackend
+
+    return GraphFrontEnd(replace(GraphMapperParams().front_end(), ambiguity_fusion=True), SpaBackend(10))
+
+
+def _rotated(points: np.ndarray, phi: float) -> np.ndarray:
+    c, s = math.cos(phi), math.sin(phi)
+    return points @ np.array([[c, s], [-s, c]])
+
+
+@pytest.mark.parametrize("phi,heading", [(0.0, 0.0), (0.6, 0.0), (0.6, 0.6), (-1.1, 0.4), (2.0, -2.9)])
+def test_the_ambiguity_axis_is_the_corridors_in_the_base_frame(phi: float, heading: float) -> None:
+    """A corridor along world direction ``phi`` seen at ``heading``: the response's widest axis, in the base
+    frame, is the corridor's (direction phi - heading), and its variance dwarfs the across-corridor one."""
+    t = np.linspace(-6, 6, 2400)  # the walls run on beyond what the scan sees (its points within 4 m)
+    corridor = _rotated(np.vstack([np.column_stack([t, np.full_like(t, -1.0)]),
+                                   np.column_stack([t, np.full_like(t, 1.0)])]), phi)
+    pose = np.array([0.0, 0.0, heading])
+    fe = _ambiguity_front_end()
+    scan = _scan_from(pose, corridor, 5)
+    m = fe.seq.match(scan[np.hypot(scan[:, 0], scan[:, 1]) < 4.0], pose, corridor, True, True, spread=True)
+    amb = fe._ambiguity(m)
+    assert amb is not None
+    axis, var = amb
+    assert abs(float(axis @ [math.cos(phi - heading), math.sin(phi - heading)])) > 0.99
+    # flat over the whole 0.3 m window along the axis, at any angle: the variance of 31 positions 1 cm apart
+    assert var == pytest.approx(0.01**2 * (31**2 - 1) / 12, rel=0.05)
+
+
+def test_a_room_is_not_ambiguous_and_two_equal_peaks_are() -> None:
+    """A room pins the match: its spread is a cell or two, and the front end finds no ambiguity, whatever
+    offset the guess has (the odometry penalty is divided out). A wall of posts 12 cm apart gives equal
+    responses one period either way along it (a multi-modal response): the ambiguous axis is the wall's, and
+    the variance is that of the three peaks, (2/3)·(0.12 m)^2."""
+    fe = _ambiguity_front_end()
+    room = _room()
+    truth = np.array([2.2, 1.1, 0.3])
+    for offset in ([0.0, 0.0, 0.0], [0.08, -0.05, 0.1]):
+        m = fe.seq.match(_scan_from(truth, room), truth + offset, room, True, True, spread=True)
+        assert float(np.linalg.eigvalsh(m.spread)[1]) < 0.02**2
+        assert fe._ambiguity(m) is None
+    posts = np.array([(0.12 * k + dx, y) for k in range(-40, 41) for dx in np.linspace(-0.01, 0.01, 5)
+                      for y in (-1.5, 1.5)])
+    at = np.array([0.0, 0.0, 0.0])
+    seen = posts[np.abs(posts[:, 0]) < 3.0]  # the row of posts runs on beyond the scan
+    amb = fe._ambiguity(fe.seq.match(seen, at, posts, True, True, spread=True))
+    assert amb is not None
+    axis, var = amb
+    assert abs(axis[0]) > 0.99
+    assert var == pytest.approx(2 / 3 * 0.12**2, rel=0.2)
+
+
+def test_the_ambiguity_axis_is_none_with_the_fusion_off() -> None:
+    from smokenav.algorithms.graphslam import GraphFrontEnd
+    from smokenav.algorithms.karto import SpaBackend
+
+    fe = GraphFrontEnd(GraphMapperParams().front_end(), SpaBackend(10))
+    pose = np.array([0.0, 0.0, 0.0])
+    t = np.linspace(-4, 4, 1600)
+    corridor = np.vstack([np.column_stack([t, np.full_like(t, -1.0)]), np.column_stack([t, np.full_like(t, 1.0)])])
+    m = fe.seq.match(_scan_from(pose, corridor, 5), pose, corridor, True, True, spread=True)
+    assert fe._ambiguity(m) is None
+
+
 def test_valid_points_drop_the_far_side_of_a_wall() -> None:
     # a wall along y = 1 scanned left to right from below (counter-clockwise seen from (0, 0))
     x = np.linspace(2.0, -2.0, 41)
@@ -228,13 +296,15 @@ def test_two_rooms_alike_are_not_folded_onto_each_other_with_perfect_odometry(cl
     assert ate(r.output.trajectory, sim.truth).translation_m.rmse <= 0.02
 
 
-def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position() -> None:
+@pytest.mark.parametrize("option", ["weak_axis_fusion", "ambiguity_fusion"])
+def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position(option: str) -> None:
     """gen-corridor-2 (walls without features, URG-04LX, wheel noise at the catalogue's defaults): karto's
     correlative match drifts along the corridor (more of the scan laid on walls already mapped as it shifts
     back). With ``weak_axis_fusion`` the position along the scan's weak axis (its surface normals all point
     across the corridor) is the variance-weighted mean of the match's and the odometry's, and there the match
     has no information; the scans still fix heading and the cross-track position: far better than either the
-    bare match or the odometry alone."""
+    bare match or the odometry alone. ``ambiguity_fusion`` finds the same axis from the match's response (flat
+    along the corridor once the odometry penalty is divided out) instead of the scan's normals."""
     from dataclasses import replace
 
     from smokenav.algorithms.odometry import OdometryMapper
@@ -250,6 +320,7 @@ def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position() -
         return ate(run_mapper(log, Stage(cls.name, cls, p), 0).output.trajectory, sim.truth).translation_m.rmse
 
     odometry = err(OdometryMapper)
-    default = err(KartoMapper, weak_axis_fusion=False)
-    fallback = err(KartoMapper, weak_axis_fusion=True)
+    default = err(KartoMapper)
+    assert not getattr(base_params(KartoMapper, None, "karto"), option), "off by default"
+    fallback = err(KartoMapper, **{option: True})
     assert fallback < 0.25 * odometry and fallback < 0.25 * default, (fallback, odometry, default)
