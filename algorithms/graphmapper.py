@@ -87,6 +87,11 @@ class GraphMapperParams:
                                    "2009, spread along one axis), take the variance-weighted mean of the match's "
                                    "and the odometry's position along that axis, the odometry's variance learned "
                                    "online")
+    ambiguity_span: float = param(0.5, "ambiguity_fusion: the response counts as ambiguous along an axis where the "
+                                  "positions along it scoring within 0.01 of the best spread as widely as a "
+                                  "uniform spread over this fraction of the search window (1: all of it, a "
+                                  "featureless corridor; 0.5 also half of it, or two equal peaks 15 cm apart)",
+                                  minimum=0.0, maximum=1.0)
     ignore_unseen: bool = param(False, "points of a scan that no scan it is matched against observed (beyond their "
                                 "range, in their no-return gaps, outside their field of view) do not vote in the "
                                 "match: they would pull it towards wherever they land on mapped surfaces, and in "
@@ -126,7 +131,7 @@ class GraphMapperParams:
             Penalties(self.distance_variance_penalty, self.angle_variance_penalty, self.minimum_distance_penalty,
                       self.minimum_angle_penalty, self.coarse_search_angle_offset, self.coarse_angle_resolution,
                       self.fine_search_angle_offset), self.loop_gate_chi2, self.weak_axis_fusion,
-            self.ignore_unseen, self.surface_incidence, self.ambiguity_fusion)
+            self.ignore_unseen, self.surface_incidence, self.ambiguity_fusion, self.ambiguity_span)
 
 
 class GraphMapper:

@@ -60,6 +60,7 @@ class FrontEndSettings:
     ignore_unseen: bool = False  # points of a scan that no reference scan observed do not vote in its match
     surface_incidence: float = 0.0  # rad: reference hits are joined into surfaces seen down to this incidence (0: off)
     ambiguity_fusion: bool = False  # fuse the match with the odometry along its response's widest axis by their variances
+    ambiguity_span: float = 0.5  # ambiguous: plausible positions spread as a uniform spread over this fraction of the window
 
 
 PRIOR_VAR_T = 0.05**2  # m^2 per unit of motion: the odometry's noise before it is learned (poor wheels: 5 %)
@@ -353,10 +354,12 @@ class GraphFrontEnd:
         geometry = self._geometry(local)
         # the gate learns the odometry's noise from the raw match: fused, it would learn its own prediction back
         self.gate.add(_between(prev, m.pose), _rotate_cov(m.covariance, float(prev[2])), odometry, geometry)
-        weak = self._weak_axis(geometry, m, odometry) if odometry is not None else None
-        if weak is not None:
-            assert odometry is not None
-            m = _odometry_along(m, self._odometric(prev, odometry), *weak)
+        weak = None
+        if odometry is not None:
+            odometric = self._odometric(prev, odometry)
+            weak = self._weak_axis(geometry, m, odometric, odometry)
+            if weak is not None:
+                m = _odometry_along(m, odometric, *weak)
         k = g.add_node(m.pose, local)
         self._link(k - 1, k, m.pose, m.covariance)
         means, covs = [m.pose], [m.covariance]
@@ -405,9 +408,10 @@ class GraphFrontEnd:
         if odometric:  # ``guess`` is then the odometry's: see add_scan
             last = g.poses[len(g) - 1]
             inc = _between(last, guess)
-            weak = self._weak_axis(self._geometry(local), m, inc)
+            odometric = self._odometric(last, inc)
+            weak = self._weak_axis(self._geometry(local), m, odometric, inc)
             if weak is not None:
-                m = _odometry_along(m, self._odometric(last, inc), *weak)
+                m = _odometry_along(m, odometric, *weak)
         return m.pose
 
     def _geometry(self, local: NDArray[np.float64]) -> tuple[NDArray[np.float64], float] | None:
@@ -420,31 +424,35 @@ class GraphFrontEnd:
         return d.weak_axis, weak_axis_variance(d, max(self.s.sequential.resolution,
                                                       self.s.sequential.smear_deviation))
 
-    def _ambiguity(self, m: Match) -> tuple[NDArray[np.float64], float] | None:
+    def _ambiguity(self, m: Match, odometric: NDArray[np.float64]) -> tuple[NDArray[np.float64], float] | None:
         """The axis (base frame) along which the scan alone leaves the match open, and the match's variance
-        there: the major eigenvector and eigenvalue of its unpenalised response's spread
-        (:meth:`.CorrelativeMatcher._spread`). Ambiguous means flat within ``AMBIGUITY_WINDOW`` over at least
-        half the search window along that axis (a variance of at least that of a uniform spread over half the
-        window): a featureless corridor's axis, or two peaks as high as each other. None where it is not, or
+        there (:meth:`.CorrelativeMatcher._spread`). Ambiguous means that the positions along that axis within
+        ``AMBIGUITY_WINDOW`` of the best spread at least as widely as a uniform spread over ``ambiguity_span`` of
+        the search window (1: all of it, a featureless corridor's axis; 0.5 also two equal peaks 15 cm apart),
+        with the ``odometric`` pose among the positions the scan cannot rule out: where the
+        scan does rule it out, the odometry slipped and the match decides. None where it is not ambiguous, or
         where the fusion is off."""
-        if not self.s.ambiguity_fusion or m.spread is None:
+        sp = m.spread
+        if not self.s.ambiguity_fusion or sp is None:
             return None
-        w, v = np.linalg.eigh(m.spread)
-        half = 0.5 * self.s.sequential.dimension
-        if w[1] < half * half / 12.0:
+        side = sp.step * (sp.plausible.shape[0] - 1)  # the window's side along the axis
+        if sp.variance < (self.s.ambiguity_span * side) ** 2 / 12.0:
+            return None
+        if not sp.allows(float(sp.axis @ (odometric[:2] - m.pose[:2]))):
             return None
         c, s = math.cos(float(m.pose[2])), math.sin(float(m.pose[2]))
-        ax, ay = float(v[0, 1]), float(v[1, 1])
-        return np.array([c * ax + s * ay, -s * ax + c * ay]), float(w[1])
+        ax, ay = float(sp.axis[0]), float(sp.axis[1])
+        return np.array([c * ax + s * ay, -s * ax + c * ay]), sp.variance
 
     def _weak_axis(self, geometry: tuple[NDArray[np.float64], float] | None, m: Match,
-                   odometry: NDArray[np.float64]) -> tuple[NDArray[np.float64], float] | None:
+                   odometric: NDArray[np.float64], odometry: NDArray[np.float64]
+                   ) -> tuple[NDArray[np.float64], float] | None:
         """The weak axis and the weight of the match along it against the odometric increment ``odometry``, by
         their variances (the odometry's learned online, ``PRIOR_VAR_T`` per unit of motion until it is); None
         where both fusions are off or the match is at least as precise as the odometry along its axes. The axis
-        comes from the scan's surfaces (``weak_axis_fusion``) or the match's response (``ambiguity_fusion``);
-        with both on, the one where the match earns the least weight."""
-        axes = [a for a in (geometry, self._ambiguity(m)) if a is not None]
+        comes from the scan's surfaces (``weak_axis_fusion``) or the match's response (``ambiguity_fusion``, with
+        ``odometric`` the odometry's pose); with both on, the one where the match earns the least weight."""
+        axes = [a for a in (geometry, self._ambiguity(m, odometric)) if a is not None]
         if not axes:
             return None
         noise = self.gate.noise()

@@ -54,12 +54,28 @@ class PreparedGrid:
     empty: bool
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class Spread:
+    """What the scan alone leaves open along one axis through a match (:meth:`CorrelativeMatcher._spread`)."""
+
+    axis: NDArray[np.float64]  # (2,) unit vector, map frame: the major axis of the match's covariance
+    variance: float  # m², of the positions along it that the scan cannot tell from the best
+    step: float  # m, between the profile's samples
+    plausible: NDArray[np.bool_]  # (2h + 1,) sample k at offset (k − h)·step: within the window of the best
+
+    def allows(self, offset: float) -> bool:
+        """Whether a position ``offset`` (m) along the axis from the match is one the scan cannot rule out."""
+        h = self.plausible.shape[0] // 2
+        k = int(round(offset / self.step)) + h
+        return 0 <= k < self.plausible.shape[0] and bool(self.plausible[k])
+
+
 @dataclass(frozen=True, slots=True)
 class Match:
     pose: NDArray[np.float64]  # (3,) sensor pose in the map frame
     covariance: NDArray[np.float64]  # (3, 3), map frame
     response: float  # best response in [0, 1]
-    spread: NDArray[np.float64] | None = None  # (2, 2) map frame: see CorrelativeMatcher.match(spread=True)
+    spread: Spread | None = None  # see CorrelativeMatcher.match(spread=True)
 
 
 class CorrelativeMatcher:
@@ -159,17 +175,17 @@ class CorrelativeMatcher:
         return Match(mean, cov, min(best, 1.0), amb)
 
     def _spread(self, grid: NDArray[np.uint8], ox: float, oy: float, local: NDArray[np.float64],
-                best: NDArray[np.float64], cov: NDArray[np.float64], scale: float) -> NDArray[np.float64]:
-        """Variance (m²) of the match along the major axis u of its covariance, as the scan alone sees it,
-        times uuᵀ (map frame). The response without the odometry penalty (the prior, which is what shapes a
-        featureless corridor's response) is profiled along the line best + t·u over the search window, every
-        cell of the grid; the positions within ``AMBIGUITY_WINDOW`` of the profile's best, weighted by their
-        response, give the variance: the part of the match that Zhang, Kaess & Singh (2016) call degenerate.
+                best: NDArray[np.float64], cov: NDArray[np.float64], scale: float) -> Spread:
+        """What the scan alone leaves open along the major axis u of the match's covariance. The response
+        without the odometry penalty (the prior, which is what shapes a featureless corridor's response) is
+        profiled along the line best + t·u over the search window, every cell of the grid; the positions within
+        ``AMBIGUITY_WINDOW`` of the profile's best are those the scan cannot tell apart, and their
+        response-weighted variance is the part of the match that Zhang, Kaess & Singh (2016) call degenerate.
         A sharp match leaves a cell or two; a featureless corridor the whole window along its axis; a second
         peak as high as the first, both. The profile runs along the exact line, not the coarse search grid, so
         a corridor at any angle is seen as flat."""
-        w, v = np.linalg.eigh(0.5 * (cov[:2, :2] + cov[:2, :2].T))
-        u = v[:, 1]
+        _, v = np.linalg.eigh(0.5 * (cov[:2, :2] + cov[:2, :2].T))
+        u = v[:, 1].copy()
         res = self.space.resolution
         t = res * np.arange(-self.half_cells, self.half_cells + 1)
         zero = np.zeros(1)
@@ -178,12 +194,12 @@ class CorrelativeMatcher:
         prof *= scale  # the mean over the whole scan, as the response is
         top = float(prof.max())
         if top <= 0.0:
-            return np.diag([MAX_VARIANCE, MAX_VARIANCE])
-        wt = np.where(prof >= top - AMBIGUITY_WINDOW, prof, 0.0)
+            return Spread(u, MAX_VARIANCE, res, np.ones(t.shape, dtype=bool))
+        ok = prof >= top - AMBIGUITY_WINDOW
+        wt = np.where(ok, prof, 0.0)
         wt /= wt.sum()
         mt = float((wt * t).sum())
-        var = float((wt * (t - mt) ** 2).sum())
-        return var * np.outer(u, u)
+        return Spread(u, float((wt * (t - mt) ** 2).sum()), res, ok)
 
     @staticmethod
     def _best(resp: NDArray[np.float64], centre: NDArray[np.float64], step: float, angles: NDArray[np.float64],

@@ -97,13 +97,14 @@ def test_covariance_is_larger_along_a_corridor_than_across_it() -> None:
     assert res.covariance[0, 0] > 5 * res.covariance[1, 1]
 
 
-def _ambiguity_front_end():
+def _ambiguity_front_end(span: float = 0.5):
     from dataclasses import replace
 
     from smokenav.algorithms.graphslam import GraphFrontEnd
     from smokenav.algorithms.karto import SpaBackend
 
-    return GraphFrontEnd(replace(GraphMapperParams().front_end(), ambiguity_fusion=True), SpaBackend(10))
+    return GraphFrontEnd(replace(GraphMapperParams().front_end(), ambiguity_fusion=True, ambiguity_span=span),
+                         SpaBackend(10))
 
 
 def _rotated(points: np.ndarray, phi: float) -> np.ndarray:
@@ -122,7 +123,10 @@ def test_the_ambiguity_axis_is_the_corridors_in_the_base_frame(phi: float, headi
     fe = _ambiguity_front_end()
     scan = _scan_from(pose, corridor, 5)
     m = fe.seq.match(scan[np.hypot(scan[:, 0], scan[:, 1]) < 4.0], pose, corridor, True, True, spread=True)
-    amb = fe._ambiguity(m)
+    along = np.array([math.cos(phi), math.sin(phi)])
+    for odometric_offset in (0.0, 0.1, -0.13):  # anywhere along the corridor is as good to the scan
+        assert fe._ambiguity(m, pose + np.r_[odometric_offset * along, 0.0]) is not None
+    amb = fe._ambiguity(m, pose)
     assert amb is not None
     axis, var = amb
     assert abs(float(axis @ [math.cos(phi - heading), math.sin(phi - heading)])) > 0.99
@@ -134,23 +138,26 @@ def test_a_room_is_not_ambiguous_and_two_equal_peaks_are() -> None:
     """A room pins the match: its spread is a cell or two, and the front end finds no ambiguity, whatever
     offset the guess has (the odometry penalty is divided out). A wall of posts 12 cm apart gives equal
     responses one period either way along it (a multi-modal response): the ambiguous axis is the wall's, and
-    the variance is that of the three peaks, (2/3)·(0.12 m)^2."""
+    the variance is that of the three peaks, (2/3)·(0.12 m)^2, wider than a uniform spread over the window."""
     fe = _ambiguity_front_end()
     room = _room()
     truth = np.array([2.2, 1.1, 0.3])
     for offset in ([0.0, 0.0, 0.0], [0.08, -0.05, 0.1]):
         m = fe.seq.match(_scan_from(truth, room), truth + offset, room, True, True, spread=True)
-        assert float(np.linalg.eigvalsh(m.spread)[1]) < 0.02**2
-        assert fe._ambiguity(m) is None
+        assert m.spread is not None and m.spread.variance < 0.02**2
+        assert fe._ambiguity(m, truth) is None
     posts = np.array([(0.12 * k + dx, y) for k in range(-40, 41) for dx in np.linspace(-0.01, 0.01, 5)
                       for y in (-1.5, 1.5)])
     at = np.array([0.0, 0.0, 0.0])
     seen = posts[np.abs(posts[:, 0]) < 3.0]  # the row of posts runs on beyond the scan
-    amb = fe._ambiguity(fe.seq.match(seen, at, posts, True, True, spread=True))
+    m = fe.seq.match(seen, at, posts, True, True, spread=True)
+    amb = fe._ambiguity(m, at + [0.12, 0.0, 0.0])  # the odometry on the next peak: the scan cannot tell
     assert amb is not None
     axis, var = amb
     assert abs(axis[0]) > 0.99
     assert var == pytest.approx(2 / 3 * 0.12**2, rel=0.2)
+    # the odometry between two peaks, where the scan rules it out: it slipped, and the match decides
+    assert fe._ambiguity(m, at + [0.06, 0.0, 0.0]) is None
 
 
 def test_the_ambiguity_axis_is_none_with_the_fusion_off() -> None:
@@ -162,7 +169,7 @@ def test_the_ambiguity_axis_is_none_with_the_fusion_off() -> None:
     t = np.linspace(-4, 4, 1600)
     corridor = np.vstack([np.column_stack([t, np.full_like(t, -1.0)]), np.column_stack([t, np.full_like(t, 1.0)])])
     m = fe.seq.match(_scan_from(pose, corridor, 5), pose, corridor, True, True, spread=True)
-    assert fe._ambiguity(m) is None
+    assert fe._ambiguity(m, pose) is None
 
 
 def test_valid_points_drop_the_far_side_of_a_wall() -> None:
@@ -296,8 +303,9 @@ def test_two_rooms_alike_are_not_folded_onto_each_other_with_perfect_odometry(cl
     assert ate(r.output.trajectory, sim.truth).translation_m.rmse <= 0.02
 
 
-@pytest.mark.parametrize("option", ["weak_axis_fusion", "ambiguity_fusion"])
-def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position(option: str) -> None:
+@pytest.mark.parametrize("option", [{"weak_axis_fusion": True}, {"ambiguity_fusion": True, "ambiguity_span": 0.5}],
+                         ids=["weak-axis", "ambiguity"])
+def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position(option: dict[str, object]) -> None:
     """gen-corridor-2 (walls without features, URG-04LX, wheel noise at the catalogue's defaults): karto's
     correlative match drifts along the corridor (more of the scan laid on walls already mapped as it shifts
     back). With ``weak_axis_fusion`` the position along the scan's weak axis (its surface normals all point
@@ -321,6 +329,5 @@ def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position(opt
 
     odometry = err(OdometryMapper)
     default = err(KartoMapper)
-    assert not getattr(base_params(KartoMapper, None, "karto"), option), "off by default"
-    fallback = err(KartoMapper, **{option: True})
+    fallback = err(KartoMapper, **option)
     assert fallback < 0.25 * odometry and fallback < 0.25 * default, (fallback, odometry, default)
