@@ -72,6 +72,14 @@ class GmappingParams:
     freeCellCheck: bool = param(False, "a beam matches a cell only if the cell just before it is not occupied "
                                 "(the paper's test; off by default because openslam_gmapping's offset arithmetic makes "
                                 "it a no-op, and matching that measured better)")
+    maps: Literal["copy-on-write", "shared"] = param(
+        "copy-on-write", "shared: particles resampled from one parent share its map tiles and write into them in place, "
+        "so each sees its siblings' scans too (what openslam_gmapping does: its map copies share their patches); "
+        "copy-on-write: a particle copies a shared tile before writing, so every particle keeps a map of its own "
+        "(the RBPF of the paper, at up to one map per particle of memory)")
+    clearNoReturns: bool = param(False, "a beam with no return (+inf, REP 117) clears the cells along it up to "
+                                 "maxUrange; off, as openslam_gmapping driven by slam_gmapping, which skips every "
+                                 "reading beyond maxRange (the scan's range_max less 1 cm)")
     proposal: Literal["gaussian", "optimum"] = param(
         "optimum", "optimum: take the match and weight by its likelihood (what openslam_gmapping's code, and so "
         "ROS slam_gmapping, does); gaussian: draw from the Gaussian fitted to likelihood x motion prior around the "
@@ -151,6 +159,7 @@ class GmappingMapper:
         self.last_update_ns: int | None = None
         self.updates = 0
         self.resamplings = 0
+        self.tiles_peak = 0  # most tiles in use after an update (the maps' share of the memory)
         self.online_stamps: list[int] = []
         self.online: list[tuple[float, float, float]] = []
 
@@ -163,7 +172,9 @@ class GmappingMapper:
         a = g.angles()
         with np.errstate(invalid="ignore"):
             hit = np.isfinite(r) & (r >= g.range_min) & (r < self.usable)
-            clear = np.isposinf(r) | (np.isfinite(r) & (r >= self.usable) & (r <= self.max_range))
+            clear = np.isfinite(r) & (r >= self.usable) & (r <= self.max_range)
+            if self.p.clearNoReturns:
+                clear |= np.isposinf(r)
         use = hit.copy()
         if self.p.lskip > 0:
             use &= (np.arange(r.size) % (self.p.lskip + 1)) == 0
@@ -211,7 +222,7 @@ class GmappingMapper:
         while done < ends.shape[0]:
             done = register_scan(self.ps.tables[i], pl.vh, pl.sxy, pl.ref, pl.free, pl.top, self.origin[0],
                                  self.origin[1], self.p.delta, sensor[0], sensor[1], ends, b.reg_hit, b.reg_weight,
-                                 done)
+                                 done, self.p.maps == "shared")
             if done < ends.shape[0]:
                 pl.reserve(int(pl.top[0]) + 4096)  # ran short of free tiles: grow and go on
 
@@ -340,6 +351,7 @@ class GmappingMapper:
         ps.at_update = ps.poses.copy()
         for i in range(self._P):
             self._register(i, ps.poses[i], b)
+        self.tiles_peak = max(self.tiles_peak, pl.capacity - int(pl.top[0]))
 
     # --- results ---------------------------------------------------------------------
     def _path(self, i: int) -> NDArray[np.float64]:
@@ -371,5 +383,7 @@ class GmappingMapper:
         online = Trajectory2D(np.array(self.online_stamps, np.int64), np.array(self.online).reshape(-1, 3))
         return MapperOutput(self._grid(b), traj, self.updates,
                             {"updates": self.updates, "resamplings": self.resamplings,
-                             "tiles": self.pool.capacity, "tile_pool_mb": self.pool.bytes() / 2**20},
+                             "tiles": self.pool.capacity, "tile_pool_mb": self.pool.bytes() / 2**20,
+                             "tiles_peak": self.tiles_peak,
+                             "tiles_peak_mb": self.tiles_peak * self.pool.bytes() / self.pool.capacity / 2**20},
                             extra_trajectories={"online": online})

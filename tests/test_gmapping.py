@@ -23,11 +23,11 @@ class TestGmappingContract(MapperContract):
     params = GmappingParams(particles=8)
 
 
-def _register(table, pool, pose_xy, ends, hit, res=0.05):
+def _register(table, pool, pose_xy, ends, hit, res=0.05, share=False):
     done = 0
     while done < len(ends):
         done = register_scan(table, pool.vh, pool.sxy, pool.ref, pool.free, pool.top, 0.0, 0.0, res, pose_xy[0],
-                             pose_xy[1], ends, hit, np.full(len(ends), UNIT, np.int32), done)
+                             pose_xy[1], ends, hit, np.full(len(ends), UNIT, np.int32), done, share)
         pool.reserve(int(pool.top[0]) + 64)
 
 
@@ -49,6 +49,59 @@ def test_a_particle_writing_a_shared_tile_takes_a_private_copy() -> None:
     tables[0] = tables[1]  # resampling keeps only particle 1's map
     pool.recount(tables)
     assert int(pool.top[0]) == pool.capacity - len(np.unique(tables[tables >= 0]))
+
+
+def test_shared_maps_write_a_shared_tile_in_place_as_openslam_gmapping_does() -> None:
+    """``maps="shared"``: a copy shares its parent's tiles and writes into them, so both particles see the
+    write and no tile is copied; a tile the copy is first to touch is its own."""
+    pool = TilePool(16)
+    tables = np.full((2, 8, 8), -1, np.int32)
+    _register(tables[0], pool, (0.5, 1.0), np.array([[2.0, 1.0]]), np.array([True]), share=True)
+    tables[1] = tables[0]
+    pool.recount(tables)
+    used = int(pool.capacity - pool.top[0])
+    _register(tables[1], pool, (0.5, 1.0), np.array([[2.0, 1.05]]), np.array([True]), share=True)
+    assert int(pool.capacity - pool.top[0]) == used  # the beam stays in the shared tiles: none copied
+    np.testing.assert_array_equal(occupancy_image(tables[0], pool.vh), occupancy_image(tables[1], pool.vh))
+    assert np.nansum(occupancy_image(tables[0], pool.vh)) == pytest.approx(2.0)  # both hits, in both maps
+    _register(tables[1], pool, (0.5, 1.0), np.array([[0.5, 3.0]]), np.array([True]), share=True)  # new tiles
+    assert np.nansum(occupancy_image(tables[1], pool.vh)) == pytest.approx(3.0)
+    assert np.nansum(occupancy_image(tables[0], pool.vh)) == pytest.approx(2.0)
+
+
+def test_shared_maps_keep_gmappings_memory_to_about_one_map() -> None:
+    """Thirty particles on the arena with odometry noise: with shared tiles the pool holds a few maps' worth of
+    tiles; copy-on-write, one map per particle that has written since the start, several times more. Both map
+    the arena."""
+    sim = simulate_trial("mrl-arena", "1", ["odom-random"])
+    log = to_log(sim)
+    pool, err = {}, {}
+    for maps in ("shared", "copy-on-write"):
+        r = run_mapper(log, Stage("gmapping", GmappingMapper, GmappingParams(maps=maps)), 0)
+        pool[maps] = r.output.info["tiles_peak"]
+        err[maps] = ate(r.output.trajectory, sim.truth).translation_m.rmse
+    assert pool["copy-on-write"] > 3 * pool["shared"], pool  # 3900 against 913 tiles when written
+    assert max(err.values()) < 0.05, err  # 0.012 m either way when written
+
+
+@pytest.mark.parametrize("clear", [False, True])
+def test_no_returns_clear_free_space_only_when_asked(clear: bool) -> None:
+    """openslam_gmapping (as slam_gmapping drives it) skips a reading beyond maxRange, so a beam with no return
+    registers nothing; with ``clearNoReturns`` it clears cells up to maxUrange. A return beyond maxUrange is cut
+    there and clears in both."""
+    from smokenav.algorithms.api import SensorSetup
+    from smokenav.core.log import Frame
+    from smokenav.core.scan import LaserScan, ScanGeometry
+
+    geo = ScanGeometry(4, -0.3, 0.2, 0.1, 30.0)
+    ranges = np.array([2.0, np.inf, 25.0, 0.05], np.float32)  # a hit, no return, beyond maxUrange, too short
+    m = GmappingMapper(GmappingParams(maxUrange=10.0, clearNoReturns=clear), SensorSetup(geo))
+    b = m._beams(Frame(0, LaserScan(0, ranges, geo), Pose2D(), Pose2D()))
+    np.testing.assert_array_equal(b.ranges, [2.0])  # only the hit is matched
+    expect = [2.0, 10.0, 10.0] if clear else [2.0, 10.0]
+    np.testing.assert_allclose(b.reg[:, 0], expect)
+    np.testing.assert_allclose(b.reg[:, 1], [-0.3, -0.1, 0.1] if clear else [-0.3, 0.1])
+    np.testing.assert_array_equal(b.reg_hit, [True] + [False] * (len(expect) - 1))
 
 
 def test_a_short_pool_is_grown_and_the_scan_resumed_where_it_stopped() -> None:

@@ -81,9 +81,9 @@ class TilePool:
 
 @njit(cache=True, inline="always")
 def _tile_for_write(table: NDArray[np.int32], ty: int, tx: int, vh: NDArray[np.int32], sxy: NDArray[np.float32],
-                    ref: NDArray[np.int32], free: NDArray[np.int32], top: NDArray[np.int64]) -> int:
+                    ref: NDArray[np.int32], free: NDArray[np.int32], top: NDArray[np.int64], share: bool) -> int:
     t = table[ty, tx]
-    if t >= 0 and ref[t] == 1:
+    if t >= 0 and (ref[t] == 1 or share):
         return t
     if top[0] <= 0:
         return -1  # pool exhausted (the caller reserves enough; never expected)
@@ -105,12 +105,15 @@ def _tile_for_write(table: NDArray[np.int32], ty: int, tx: int, vh: NDArray[np.i
 def register_scan(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.float32],
                   ref: NDArray[np.int32], free: NDArray[np.int32], top: NDArray[np.int64], ox: float, oy: float,
                   res: float, px: float, py: float, ends: NDArray[np.float64], hit: NDArray[np.bool_],
-                  weight: NDArray[np.int32], first: int = 0) -> int:
+                  weight: NDArray[np.int32], first: int = 0, share: bool = False) -> int:
     """gmapping's registerScan on one particle's map: every cell on a beam but the last is visited;
     the end cell of a hit is visited and accumulates the hit point. Beams are traversed from the laser
     cell to the end cell (both in map cells) as in :func:`~smokenav.algorithms.kernels.raytrace.line_cells`.
 
     ``weight`` is each hit's fixed-point weight (``UNIT`` = 1); crossed cells gain one ``UNIT``.
+    With ``share`` a tile shared with other particles is written in place rather than copied first, so every
+    particle holding it sees the write: openslam_gmapping's maps, whose copies share their patches
+    (HierarchicalArray2D's copy constructor copies the patch pointers, and ``cell()`` writes through them).
     Starts at beam ``first``; returns the number of beams done. A beam is begun only when the pool
     has enough free tiles for it (every tile it crosses new), so if fewer beams than given are done,
     the caller grows the pool and calls again from the returned index."""
@@ -142,7 +145,7 @@ def register_scan(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[
             last = k == steps
             if last and not hit[i]:
                 continue  # a cleared beam's end cell is left alone, as in gmapping
-            t = _tile_for_write(table, r >> TILE_SHIFT, c >> TILE_SHIFT, vh, sxy, ref, free, top)
+            t = _tile_for_write(table, r >> TILE_SHIFT, c >> TILE_SHIFT, vh, sxy, ref, free, top, share)
             if t < 0:
                 continue
             rr = r & TILE_MASK
