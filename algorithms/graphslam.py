@@ -355,7 +355,7 @@ class GraphFrontEnd:
         # the gate learns the odometry's noise from the raw match: fused, it would learn its own prediction back
         self.gate.add(_between(prev, m.pose), _rotate_cov(m.covariance, float(prev[2])), odometry, geometry)
         weak = None
-        if odometry is not None:
+        if odometry is not None and (self.s.weak_axis_fusion or self.s.ambiguity_fusion):
             odometric = self._odometric(prev, odometry)
             weak = self._weak_axis(geometry, m, odometric, odometry)
             if weak is not None:
@@ -405,13 +405,13 @@ class GraphFrontEnd:
         else:
             m = self.seq.match(local[seen], guess, None, True, True, prepared=self._fill,
                                total_points=local.shape[0], spread=spread)
-        if odometric:  # ``guess`` is then the odometry's: see add_scan
+        if odometric and (self.s.weak_axis_fusion or self.s.ambiguity_fusion):  # ``guess``: the odometry's
             last = g.poses[len(g) - 1]
             inc = _between(last, guess)
-            odometric = self._odometric(last, inc)
-            weak = self._weak_axis(self._geometry(local), m, odometric, inc)
+            odometry_pose = self._odometric(last, inc)
+            weak = self._weak_axis(self._geometry(local), m, odometry_pose, inc)
             if weak is not None:
-                m = _odometry_along(m, odometric, *weak)
+                m = _odometry_along(m, odometry_pose, *weak)
         return m.pose
 
     def _geometry(self, local: NDArray[np.float64]) -> tuple[NDArray[np.float64], float] | None:

@@ -50,6 +50,9 @@ def splat_into(grid: OccupancyGrid, target: OccupancyGrid, transform: Pose2D, ma
     return out
 
 
+TIE_NUDGE = 1e-6  # cells: far above float noise in the transformed coordinates, far below any real offset
+
+
 def carried_cells(grid: OccupancyGrid, target: OccupancyGrid, transform: Pose2D, mask: NDArray[np.bool_],
                   mode: str = "centres") -> NDArray[np.int64]:
     """Unique integer (row, col) cells of ``target`` that the ``mask`` cells of ``grid`` fall in once moved.
@@ -74,7 +77,9 @@ def carried_cells(grid: OccupancyGrid, target: OccupancyGrid, transform: Pose2D,
     else:
         raise ValueError(f"cell mode must be 'centres' or 'area', not {mode!r}")
     world = grid.origin.transform_points(np.column_stack(((cc + 0.5) * grid.resolution, (rr + 0.5) * grid.resolution)))
-    rc = np.floor(cells_of(transform.transform_points(world), target) + 0.5).astype(np.int64)
+    # a centre that lands on a cell boundary (an alignment that puts the two lattices half a cell apart, as an
+    # exact half turn of a map on round coordinates does) goes to the cell above it, whatever the rounding noise
+    rc = np.floor(cells_of(transform.transform_points(world), target) + 0.5 + TIE_NUDGE).astype(np.int64)
     return np.unique(rc, axis=0)
 
 

@@ -519,7 +519,11 @@ def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(
     """)
     res = tmp_path / "res"
     cmd = [sys.executable, "-m", "smokenav.cli.main", "bench", str(path), "-o", str(res), "--jobs", "2"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    # stderr to a file, not a pipe: nobody reads a pipe until the bench ends, and the bench's progress lines
+    # fill its 64 kB under load, so the bench blocked writing and never reached its exit (a 60 s timeout in CI)
+    err = tmp_path / "stderr.txt"
+    with err.open("wb") as sink:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=sink, start_new_session=True)
     deadline = time.monotonic() + 240
     workers: list[psutil.Process] = []
     done: list[Path] = []
@@ -536,7 +540,7 @@ def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(
     code = proc.wait(timeout=60)
     stopped_s = time.monotonic() - t0
     _, alive = psutil.wait_procs(workers, timeout=2)
-    assert code == 130 and not alive, (code, [w.pid for w in alive], proc.stderr.read())
+    assert code == 130 and not alive, (code, [w.pid for w in alive], err.read_text()[-2000:])
     assert stopped_s < 5.0, stopped_s  # not the 600 s timeout of the hanging runs
     runs = {d.name: json.loads((d / "status.json").read_text())["status"] for d in (res / "runs").glob("*")
             if not d.name.startswith(".")}
@@ -573,9 +577,11 @@ def test_two_benches_on_one_results_folder_map_each_run_once(tmp_path, monkeypat
     """)
     res = tmp_path / "res"
     cmd = [sys.executable, "-m", "smokenav.cli.main", "bench", str(path), "-o", str(res), "--jobs", "2"]
-    a = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    b = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    assert a.wait(timeout=300) == 0 and b.wait(timeout=300) == 0, (a.stderr.read(), b.stderr.read())
+    errs = [tmp_path / "a.err", tmp_path / "b.err"]  # files, not pipes that nobody reads until the end
+    with errs[0].open("wb") as ea, errs[1].open("wb") as eb:
+        a = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=ea)
+        b = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=eb)
+    assert a.wait(timeout=300) == 0 and b.wait(timeout=300) == 0, [e.read_text()[-2000:] for e in errs]
     assert count.read_text().count("mapped") == 2  # two runs, each mapped once
     table = pd.read_csv(res / "results.csv")
     assert len(table) == 2 and set(table["status"]) == {"ok"}

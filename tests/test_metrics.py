@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from smokenav.datasets.relations import Relations
 from smokenav.datasets.sim.worlds import scenario
@@ -228,7 +228,7 @@ def _nearest_cell_knn(m: OccupancyGrid, gt: OccupancyGrid, T: Pose2D) -> float:
     h, w = gt.prob.shape
     r, c = np.mgrid[0:h, 0:w]
     src = T.inverse().transform_points(gt.cell_centers(r.ravel(), c.ravel()))
-    ij = np.floor(m.origin.inverse().transform_points(src) / m.resolution).astype(int)
+    ij = np.floor(m.origin.inverse().transform_points(src) / m.resolution + 1e-6).astype(int)  # ties: the cell above
     occ = m.occupied()
     ok = (ij[:, 0] >= 0) & (ij[:, 0] < occ.shape[1]) & (ij[:, 1] >= 0) & (ij[:, 1] < occ.shape[0])
     warped = np.zeros(h * w, dtype=bool)
@@ -242,6 +242,7 @@ def _nearest_cell_knn(m: OccupancyGrid, gt: OccupancyGrid, T: Pose2D) -> float:
 @given(world=st.sampled_from(["r32-arena", "mrl-arena"]), res=st.sampled_from([0.05, 0.02]),
        theta=st.floats(-math.pi, math.pi), tx=st.floats(-3, 3), ty=st.floats(-3, 3),
        jitter=st.sampled_from([0.0, 0.2, 0.5]), seed=st.integers(0, 2**16))
+@example(world="r32-arena", res=0.02, theta=math.pi, tx=0.0, ty=-1.4781166068270069, jitter=0.0, seed=0)
 def test_knn_agrees_with_an_independent_nearest_cell_scorer_at_equal_resolution(world, res, theta, tx, ty,
                                                                               jitter, seed) -> None:
     w = scenario(world).world
