@@ -114,11 +114,16 @@ def _run_locked(job: dict[str, Any], runs_dir: Path, key: str, final: Path, time
         job_file = Path(tmp) / "job.json"
         job_file.write_text(json.dumps(job))
         err_file = Path(tmp) / "stderr.txt"
-        with open(err_file, "wb") as err:
-            child = subprocess.Popen([sys.executable, "-m", "smokenav.bench.worker", str(job_file)],
-                                     stdout=subprocess.DEVNULL, stderr=err, start_new_session=True,
-                                     env={**os.environ, PARENT_ENV: str(os.getpid())})
+        # spawning and registering are one step under the lock that kill_all takes after setting STOPPING: a
+        # worker spawned between kill_all's look at _LIVE and its registration outlived the Ctrl-C (and the
+        # bench, whose exit joins this thread, waited for it to time out)
         with _LOCK:
+            if STOPPING.is_set():
+                return {"key": key, "status": "interrupted"}
+            with open(err_file, "wb") as err:
+                child = subprocess.Popen([sys.executable, "-m", "smokenav.bench.worker", str(job_file)],
+                                         stdout=subprocess.DEVNULL, stderr=err, start_new_session=True,
+                                         env={**os.environ, PARENT_ENV: str(os.getpid())})
             _LIVE.add(child.pid)
         proc = psutil.Process(child.pid)
         t0 = time.monotonic()

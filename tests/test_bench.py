@@ -585,3 +585,37 @@ def test_two_benches_on_one_results_folder_map_each_run_once(tmp_path, monkeypat
     assert count.read_text().count("mapped") == 2  # two runs, each mapped once
     table = pd.read_csv(res / "results.csv")
     assert len(table) == 2 and set(table["status"]) == {"ok"}
+
+
+def test_a_worker_spawned_as_ctrl_c_lands_is_killed_too(tmp_path, monkeypatch) -> None:
+    """kill_all looked at the live workers while a thread was between spawning one and registering it: that
+    worker outlived the Ctrl-C, and the bench, whose exit joins the thread, waited for its timeout. Here the
+    Ctrl-C lands right after the spawn; the worker must still die at once."""
+    import threading
+
+    import psutil
+    from smokenav.bench import isolate
+
+    real = subprocess.Popen
+    spawned: list[int] = []
+
+    def popen(*args, **kwargs):
+        child = real(["sleep", "600"], start_new_session=True)
+        spawned.append(child.pid)
+        ctrl_c = threading.Thread(target=isolate.kill_all)
+        ctrl_c.start()
+        ctrl_c.join(0.5)  # blocks on the registry's lock if spawning and registering are one step
+        return child
+
+    monkeypatch.setattr(isolate.subprocess, "Popen", popen)
+    isolate.STOPPING.clear()
+    try:
+        t0 = time.monotonic()
+        row = isolate.run_isolated({"runs_dir": str(tmp_path / "runs"), "key": "k"}, timeout_s=30.0,
+                                   memory_limit_mb=1e9)
+        took = time.monotonic() - t0
+    finally:
+        isolate.STOPPING.clear()
+    assert row["status"] == "interrupted"
+    assert took < 10.0, took  # not the 30 s timeout
+    assert not psutil.pid_exists(spawned[0]) or psutil.Process(spawned[0]).status() == psutil.STATUS_ZOMBIE
