@@ -537,7 +537,14 @@ def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(
     kept = {d.name: (d / "status.json").stat().st_mtime_ns for d in done}
     t0 = time.monotonic()
     os.kill(proc.pid, signal.SIGINT)
-    code = proc.wait(timeout=60)
+    try:
+        code = proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:  # say where it is stuck: the CLI prints its threads' stacks on SIGUSR1
+        os.kill(proc.pid, signal.SIGUSR1)
+        time.sleep(2.0)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        pytest.fail("the bench did not stop within 60 s of Ctrl-C; its threads:\n" + err.read_text()[-6000:])
     stopped_s = time.monotonic() - t0
     _, alive = psutil.wait_procs(workers, timeout=2)
     assert code == 130 and not alive, (code, [w.pid for w in alive], err.read_text()[-2000:])

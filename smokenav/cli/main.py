@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 from typing import TextIO
@@ -48,7 +49,20 @@ def _show_warning(message: Warning | str, category: type[Warning], filename: str
     print(f"smokenav: warning: {message}", file=sys.stderr)
 
 
+def _stacks_on_sigusr1() -> None:
+    """`kill -USR1 PID` prints every thread's stack to stderr: what a stuck command is waiting on."""
+    import faulthandler
+    import signal
+
+    if hasattr(signal, "SIGUSR1") and threading.current_thread() is threading.main_thread():
+        try:
+            faulthandler.register(signal.SIGUSR1, all_threads=True)
+        except (ValueError, OSError, AttributeError):  # stderr without a file descriptor (captured, embedded)
+            pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    _stacks_on_sigusr1()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
