@@ -32,7 +32,7 @@ from smokenav.core.trajectory import Trajectory2D
 
 from . import kernels
 from .api import MapperOutput, SensorSetup
-from .kernels.gmatch import likelihood_and_score, optimize, proposal
+from .kernels.gmatch import match_particles, optimize, proposal
 from .kernels.gridmap import crop_box
 from .kernels.sharedgrid import TILE, UNIT, TilePool, occupancy_image, register_scan
 from .params import param, validate
@@ -298,13 +298,20 @@ class GmappingMapper:
         self._ensure_extent(float(lp[:, 0].min()) - reach, float(lp[:, 1].min()) - reach,
                             float(lp[:, 0].max()) + reach, float(lp[:, 1].max()) + reach)
         ox, oy = self.origin
-        for i in range(self._P):
-            t = ps.tables[i]
-            start = ps.poses[i].copy()
-            best, score = optimize(t, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount, start,
-                                   p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep, p.iterations)
-            centre = best if score > p.minimumScore else start
-            if p.proposal == "gaussian":
+        if p.proposal == "optimum":  # every particle's match in one kernel call
+            poses, _, likes = match_particles(ps.tables, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount, ps.poses,
+                                              p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep,
+                                              p.iterations, p.minimumScore)
+            ps.poses = poses
+            ps.weight += likes
+            ps.weight_sum += likes
+        else:
+            for i in range(self._P):
+                t = ps.tables[i]
+                start = ps.poses[i].copy()
+                best, score = optimize(t, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount, start,
+                                       p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep, p.iterations)
+                centre = best if score > p.minimumScore else start
                 prior_mean = se2_compose(ps.at_update[i], acc)
                 mean, cov, logeta = proposal(t, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount,
                                              centre, prior_mean, prior_sigma, p.sigma, p.lsigma, p.kernelSize,
@@ -318,12 +325,7 @@ class GmappingMapper:
                 ps.poses[i] = new
                 ps.weight[i] += logeta
                 ps.weight_sum[i] += logeta
-            else:
-                _, like, _ = likelihood_and_score(t, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww,
-                                                  self.mount, centre, p.sigma, p.lsigma, p.kernelSize, free_delta)
-                ps.poses[i] = centre
-                ps.weight[i] += like
-                ps.weight_sum[i] += like
+        for i in range(self._P):
             ps.poses[i, 2] = math.atan2(math.sin(ps.poses[i, 2]), math.cos(ps.poses[i, 2]))
         # normalised weights with gmapping's gain, N_eff, adaptive resampling
         gain = 1.0 / (p.ogain * self._P)

@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 
 from smokenav.algorithms.gmapping import PRESETS, GmappingMapper, GmappingParams, _motion_sigmas
-from smokenav.algorithms.kernels.gmatch import likelihood_and_score, optimize
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from smokenav.algorithms.kernels.gmatch import likelihood_and_score, match_particles, optimize
+from smokenav.algorithms.kernels.raytrace import line_cells
 from smokenav.algorithms.kernels.sharedgrid import TILE, UNIT, TilePool, occupancy_image, register_scan
 from smokenav.algorithms.runner import Stage, run_mapper
 from smokenav.core.geometry import Pose2D
@@ -133,6 +137,43 @@ def test_register_scan_visits_the_ray_and_accumulates_the_hit_point() -> None:
     assert np.isnan(occ[30, 0]) and (occ[11:30, 0] == 0.0).all()
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 63), st.integers(0, 63), st.booleans(), st.integers(1, 3 * UNIT)),
+                min_size=1, max_size=6),
+       st.integers(0, 63), st.integers(0, 63))
+def test_register_scan_counts_exactly_the_cells_of_the_reference_traversal(beams, r0, c0) -> None:
+    """Beams from the sensor's cell to any end cells of a 64 x 64-cell map (8 x 8 tiles, so rays cross tile
+    borders in every direction): every cell of ``line_cells`` but the end gains one UNIT of visits, a hit's end
+    cell its weight in visits and hits, a cleared beam's end nothing; no other cell changes. The incremental
+    traversal must agree with the rational reference cell for cell."""
+    res = 0.05
+    pool = TilePool(64)
+    table = np.full((8, 8), -1, np.int32)
+    ends = np.array([((c + 0.5) * res, (r + 0.5) * res) for r, c, _, _ in beams])
+    hit = np.array([h for _, _, h, _ in beams])
+    weight = np.array([w for _, _, _, w in beams], np.int32)
+    assert register_scan(table, pool.vh, pool.sxy, pool.ref, pool.free, pool.top, 0.0, 0.0, res,
+                         (c0 + 0.5) * res, (r0 + 0.5) * res, ends, hit, weight) == len(beams)
+    visits = np.zeros((64, 64), np.int64)
+    hits = np.zeros((64, 64), np.int64)
+    for (r1, c1, h, w) in beams:
+        cells = line_cells(r0, c0, r1, c1)
+        for r, c in cells[:-1]:
+            visits[r, c] += UNIT
+        if h:
+            visits[r1, c1] += w
+            hits[r1, c1] += w
+    got_v = np.zeros((64, 64), np.int64)
+    got_h = np.zeros((64, 64), np.int64)
+    for ty in range(8):
+        for tx in range(8):
+            t = table[ty, tx]
+            if t >= 0:
+                got_v[ty * TILE:(ty + 1) * TILE, tx * TILE:(tx + 1) * TILE] = pool.vh[t, :, :, 0]
+                got_h[ty * TILE:(ty + 1) * TILE, tx * TILE:(tx + 1) * TILE] = pool.vh[t, :, :, 1]
+    assert np.array_equal(got_v, visits) and np.array_equal(got_h, hits)
+
+
 def _room_map():
     from synth import raycast_room
 
@@ -165,6 +206,55 @@ def test_the_matcher_scores_the_true_pose_best_and_optimize_recovers_an_offset()
                            0.05, 0.05, 5)
     assert abs(best[0] - true.x) < 0.01 and abs(best[1] - true.y) < 0.01 and abs(best[2] - true.theta) < 0.01
     assert score >= 0.9 * s0
+
+
+def _full_climb(args, start, sigma, lsigma, kernel, free_delta, lstep, astep, iterations):
+    """openslam_gmapping's ScanMatcher::optimize as written: all six moves scored in every round."""
+    def score(p):
+        return likelihood_and_score(*args, p, sigma, lsigma, kernel, free_delta)[0]
+    current = np.array(start, float)
+    cur = score(current)
+    best_score, ld, ad, refinement = -1.0, lstep, astep, 0
+    while True:
+        if best_score >= cur:
+            refinement += 1
+            ld *= 0.5
+            ad *= 0.5
+        best_score = cur
+        best_local = current.copy()
+        for k, d in enumerate(([ld, 0, 0], [-ld, 0, 0], [0, -ld, 0], [0, ld, 0], [0, 0, -ad], [0, 0, ad])):
+            cand = current.copy()
+            cand[k // 2] += d[k // 2]
+            sc = score(cand)
+            if sc > cur:
+                cur, best_local = sc, cand
+        current = best_local
+        if not (cur > best_score or refinement < iterations):
+            return current, best_score
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(-0.12, 0.12), st.floats(-0.12, 0.12), st.floats(-0.08, 0.08), st.sampled_from([0.0, 0.05 * math.sqrt(2)]))
+def test_the_climb_that_skips_the_pose_it_left_ends_where_gmappings_full_climb_does(dx, dy, dt, free_delta) -> None:
+    """``optimize`` does not score again the pose its last move left; it must end on the same pose with the same
+    score as gmapping's climb that scores all six moves each round, and ``match_particles`` must give every
+    particle what ``optimize`` and ``likelihood_and_score`` give it one by one."""
+    true, a, r, pool, table, ox, oy = _room_map()
+    args = (table, pool.vh, pool.sxy, ox, oy, 0.05, r, a, np.ones(len(a)), np.zeros(3))
+    start = true.as_array() + [dx, dy, dt]
+    ref_pose, ref_score = _full_climb(args, start, 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5)
+    pose, score = optimize(*args, start, 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5)
+    assert np.array_equal(pose, ref_pose) and score == ref_score
+    starts = np.array([start, true.as_array(), start[::-1] * [1, 1, 0.01] + [0, 0, true.theta]])
+    tables = np.stack([table] * 3)
+    for minimum in (0.0, 1e9):  # the match kept, or (no match scores that much) the start
+        poses, scores, likes = match_particles(tables, *args[1:], starts, 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5,
+                                               minimum)
+        for i in range(3):
+            p, sc = optimize(*args, starts[i], 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5)
+            kept = p if sc > minimum else starts[i]
+            assert np.array_equal(poses[i], kept) and scores[i] == sc
+            assert likes[i] == likelihood_and_score(*args, kept, 0.05, 0.075, 1, free_delta)[1]
 
 
 def test_motion_noise_grows_with_motion_as_gmapping_draws_it() -> None:

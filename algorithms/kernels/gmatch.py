@@ -109,24 +109,68 @@ def optimize(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.fl
              angles: NDArray[np.float64], wts: NDArray[np.float64], mount: NDArray[np.float64], start: NDArray[np.float64], sigma: float,
              lsigma: float, kernel: int, free_delta: float, lstep: float, astep: float, iterations: int
              ) -> tuple[NDArray[np.float64], float]:
-    """gmapping's ScanMatcher::optimize: hill climbing with step halving; returns the pose and its score."""
-    current = start.copy()
+    """gmapping's ScanMatcher::optimize: hill climbing with step halving; returns the pose and its score.
+
+    A round that moved keeps its steps, so the next round's opposite move would land on the pose just left,
+    whose score is lower than the current one: that move is not scored again (gmapping scores it; it can never
+    be taken, so the result is the same with a sixth fewer scans scored in such rounds)."""
+    return _climb(table, vh, sxy, ox, oy, res, ranges, np.cos(angles), np.sin(angles), wts, mount, start, sigma,
+                  lsigma, kernel, free_delta, lstep, astep, iterations)
+
+
+@njit(cache=True)
+def match_particles(tables: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.float32], ox: float, oy: float,
+                    res: float, ranges: NDArray[np.float64], angles: NDArray[np.float64], wts: NDArray[np.float64],
+                    mount: NDArray[np.float64], starts: NDArray[np.float64], sigma: float, lsigma: float, kernel: int,
+                    free_delta: float, lstep: float, astep: float, iterations: int, minimum_score: float
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Every particle's update of gmapping's ``optimum`` path in one call: each particle ``i`` (map
+    ``tables[i]``, pose ``starts[i]``) climbs to its match, keeps its start where the match scores at most
+    ``minimum_score``, and gets the log-likelihood of the pose it keeps. Returns (poses (P, 3), scores,
+    log-likelihoods)."""
+    n = starts.shape[0]
     ca = np.cos(angles)
     sa = np.sin(angles)
+    poses = np.empty((n, 3))
+    scores = np.empty(n)
+    likes = np.empty(n)
+    for i in range(n):
+        best, score = _climb(tables[i], vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, starts[i], sigma, lsigma,
+                             kernel, free_delta, lstep, astep, iterations)
+        centre = best if score > minimum_score else starts[i].copy()
+        _, like, _ = _match(tables[i], vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, centre[0], centre[1],
+                            centre[2], sigma, lsigma, kernel, free_delta)
+        poses[i] = centre
+        scores[i] = score
+        likes[i] = like
+    return poses, scores, likes
+
+
+@njit(cache=True)
+def _climb(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.float32], ox: float, oy: float, res: float,
+           ranges: NDArray[np.float64], ca: NDArray[np.float64], sa: NDArray[np.float64], wts: NDArray[np.float64],
+           mount: NDArray[np.float64], start: NDArray[np.float64], sigma: float, lsigma: float, kernel: int,
+           free_delta: float, lstep: float, astep: float, iterations: int) -> tuple[NDArray[np.float64], float]:
+    current = start.copy()
     cur_score, _, _ = _match(table, vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, current[0], current[1],
                              current[2], sigma, lsigma, kernel, free_delta)
     best_score = -1.0
     ld = lstep
     ad = astep
     refinement = 0
+    came_from = -1  # the move that leads back to the pose the last round left (its score is known to be lower)
     while True:
         if best_score >= cur_score:
             refinement += 1
             ld *= 0.5
             ad *= 0.5
+            came_from = -1
         best_score = cur_score
         best_local = current.copy()
+        taken = -1
         for move in range(6):
+            if move == came_from:
+                continue
             cand = current.copy()
             if move == 0:
                 cand[0] += ld
@@ -145,7 +189,9 @@ def optimize(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.fl
             if sc > cur_score:
                 cur_score = sc
                 best_local = cand
+                taken = move
         current = best_local
+        came_from = taken ^ 1 if taken >= 0 else -1
         if not (cur_score > best_score or refinement < iterations):
             break
     return current, best_score

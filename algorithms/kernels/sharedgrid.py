@@ -108,7 +108,9 @@ def register_scan(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[
                   weight: NDArray[np.int32], first: int = 0, share: bool = False) -> int:
     """gmapping's registerScan on one particle's map: every cell on a beam but the last is visited;
     the end cell of a hit is visited and accumulates the hit point. Beams are traversed from the laser
-    cell to the end cell (both in map cells) as in :func:`~smokenav.algorithms.kernels.raytrace.line_cells`.
+    cell to the end cell (both in map cells) as in :func:`~smokenav.algorithms.kernels.raytrace.line_cells`,
+    incrementally (its rounded minor coordinate kept as quotient and remainder, no division per cell), and a
+    tile is looked up once per run of cells inside it: the same cells and counts, about half the time.
 
     ``weight`` is each hit's fixed-point weight (``UNIT`` = 1); crossed cells gain one ``UNIT``.
     With ``share`` a tile shared with other particles is written in place rather than copied first, so every
@@ -133,24 +135,48 @@ def register_scan(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[
         steps = max(adr, adc)
         if top[0] < 2 * (steps // TILE) + 4:
             return i
+        # the traversal of line_cells, its minor coordinate floor((2k·d + a) / 2a) kept as quotient and remainder
+        major_c = adc >= adr
+        a2 = 2 * (adc if major_c else adr)
+        d2 = 2 * (dr if major_c else dc)
+        step = (1 if dc >= 0 else -1) if major_c else (1 if dr >= 0 else -1)
+        q = 0
+        rem = a2 // 2
+        last_ty = -1
+        last_tx = -1
+        t = -1
+        hit_i = hit[i]
         for k in range(steps + 1):
-            if adc >= adr:
-                c = c0 + (k if dc >= 0 else -k)
-                r = r0 + ((2 * k * dr + adc) // (2 * adc) if adc > 0 else 0)
+            if k > 0:
+                rem += d2
+                if rem >= a2:
+                    rem -= a2
+                    q += 1
+                elif rem < 0:
+                    rem += a2
+                    q -= 1
+            if major_c:
+                c = c0 + k * step
+                r = r0 + q
             else:
-                r = r0 + (k if dr >= 0 else -k)
-                c = c0 + (2 * k * dc + adr) // (2 * adr)
+                r = r0 + k * step
+                c = c0 + q
             if r < 0 or r >= h or c < 0 or c >= w:
                 continue
             last = k == steps
-            if last and not hit[i]:
+            if last and not hit_i:
                 continue  # a cleared beam's end cell is left alone, as in gmapping
-            t = _tile_for_write(table, r >> TILE_SHIFT, c >> TILE_SHIFT, vh, sxy, ref, free, top, share)
+            ty = r >> TILE_SHIFT
+            tx = c >> TILE_SHIFT
+            if ty != last_ty or tx != last_tx:
+                t = _tile_for_write(table, ty, tx, vh, sxy, ref, free, top, share)
+                last_ty = ty
+                last_tx = tx
             if t < 0:
                 continue
             rr = r & TILE_MASK
             cc = c & TILE_MASK
-            if last and hit[i]:
+            if last:
                 wi = weight[i]
                 vh[t, rr, cc, 0] += wi
                 vh[t, rr, cc, 1] += wi
