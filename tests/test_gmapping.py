@@ -208,6 +208,71 @@ def test_the_matcher_scores_the_true_pose_best_and_optimize_recovers_an_offset()
     assert score >= 0.9 * s0
 
 
+def _reference_match(table, pool, ox, oy, res, r, a, pose, sigma, lsigma, kernel, free_delta):
+    """gmapping's score and likelihoodAndScore, cell by cell in Python (no tiles' shortcuts)."""
+    def cell(row, col):
+        th, tw = table.shape
+        if row < 0 or col < 0 or row // TILE >= th or col // TILE >= tw or table[row // TILE, col // TILE] < 0:
+            return 0, 0, 0.0, 0.0
+        t = table[row // TILE, col // TILE]
+        v, n = pool.vh[t, row % TILE, col % TILE]
+        sx, sy = pool.sxy[t, row % TILE, col % TILE]
+        return int(v), int(n), float(sx), float(sy)
+    score, like, matched = 0.0, 0.0, 0
+    inv = 1.0 / res  # the kernel's arithmetic, so that beams ending on a cell border fall in the same cell
+    cl, sl = math.cos(pose[2]), math.sin(pose[2])
+    for rng, ang in zip(r, a):
+        ca, sa = cl * math.cos(ang) - sl * math.sin(ang), sl * math.cos(ang) + cl * math.sin(ang)
+        hx, hy = pose[0] + rng * ca, pose[1] + rng * sa
+        hc, hr = math.floor((hx - ox) * inv), math.floor((hy - oy) * inv)
+        fc = math.floor((pose[0] + (rng - free_delta) * ca - ox) * inv) - hc
+        fr = math.floor((pose[1] + (rng - free_delta) * sa - oy) * inv) - hr
+        best = None
+        for dy in range(-kernel, kernel + 1):
+            for dx in range(-kernel, kernel + 1):
+                v, n, sx, sy = cell(hr + dy, hc + dx)
+                if not (v > 0 and n / v > 0.1):
+                    continue
+                if free_delta > 0:
+                    fv, fn, _, _ = cell(hr + dy + fr, hc + dx + fc)
+                    if fv > 0 and fn / fv >= 0.1:
+                        continue
+                d2 = (sx / n - hx) ** 2 + (sy / n - hy) ** 2
+                best = d2 if best is None else min(best, d2)
+        if best is None:
+            like += -0.5 / lsigma
+        else:
+            score += math.exp(-best / sigma)
+            like += -best / lsigma
+            matched += 1
+    return score, like, matched
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from([0, 1, 2]), st.sampled_from([0.0, 0.05 * math.sqrt(2)]))
+def test_the_scan_score_agrees_with_a_cell_by_cell_reference(seed, kernel, free_delta) -> None:
+    """The kernel's score, likelihood and matched count (its one-tile shortcut for the 3 x 3 kernel included)
+    equal a plain cell-by-cell evaluation of gmapping's score on a map of random cells (every cell's counts and
+    mean hit point differ, some tiles never allocated), for beams ending anywhere in their tiles and beyond
+    the map, kernel sizes 0-2, and the free-cell test on and off: reading any wrong cell changes the sums."""
+    rng = np.random.default_rng(seed)
+    res, ox, oy = 0.05, -0.8, -0.8
+    pool = TilePool(64)
+    table = rng.integers(-1, 40, (4, 4)).astype(np.int32)  # -1: never observed
+    v = rng.integers(0, 8, (64, TILE, TILE)) * UNIT
+    pool.vh[:, :, :, 0] = v
+    pool.vh[:, :, :, 1] = (rng.random((64, TILE, TILE)) * (v + 1)).astype(np.int32) // UNIT * UNIT
+    pool.sxy[:] = (rng.random((64, TILE, TILE, 2)) * 1.6 - 0.8).astype(np.float32) * pool.vh[:, :, :, 1:2]
+    n = 200
+    pose = np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-math.pi, math.pi)])
+    r = rng.uniform(0.05, 1.4, n)
+    a = np.sort(rng.uniform(-math.pi, math.pi, n))
+    got = likelihood_and_score(table, pool.vh, pool.sxy, ox, oy, res, r, a, np.ones(n), np.zeros(3), pose, 0.05, 0.075,
+                               kernel, free_delta)
+    want = _reference_match(table, pool, ox, oy, res, r, a, pose, 0.05, 0.075, kernel, free_delta)
+    assert got[2] == want[2] and got[0] == pytest.approx(want[0], rel=1e-9) and got[1] == pytest.approx(want[1], rel=1e-9)
+
+
 def _full_climb(args, start, sigma, lsigma, kernel, free_delta, lstep, astep, iterations):
     """openslam_gmapping's ScanMatcher::optimize as written: all six moves scored in every round."""
     def score(p):

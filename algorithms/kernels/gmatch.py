@@ -56,6 +56,7 @@ def _match(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.floa
     like = 0.0
     matched = 0
     no_hit = NULL_LIKELIHOOD / lsigma
+    th, tw = table.shape
     for i in range(ranges.shape[0]):
         r = ranges[i]
         ca = cl * cos_a[i] - sl * sin_a[i]
@@ -64,27 +65,60 @@ def _match(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.floa
         hy = ly + r * sa
         hc = int(math.floor((hx - ox) * inv))
         hr = int(math.floor((hy - oy) * inv))
-        fc = int(math.floor((lx + (r - free_delta) * ca - ox) * inv)) - hc
-        fr = int(math.floor((ly + (r - free_delta) * sa - oy) * inv)) - hr
         found = False
         best = 1e300
-        for dy in range(-kernel, kernel + 1):
-            for dx in range(-kernel, kernel + 1):
-                t, v, n = _state(table, vh, hr + dy, hc + dx)
-                if v == 0 or 10 * n <= v:  # occupancy > FULLNESS (0.1) needs n / v > 0.1
-                    continue
-                if free_delta > 0.0:
-                    _, fv, fn = _state(table, vh, hr + dy + fr, hc + dx + fc)
-                    if fv > 0 and 10 * fn >= fv:  # the cell before it must be free (or unknown)
+        if free_delta > 0.0:  # the paper's test: the cell free_delta before the hit along the beam must be free
+            fc = int(math.floor((lx + (r - free_delta) * ca - ox) * inv)) - hc
+            fr = int(math.floor((ly + (r - free_delta) * sa - oy) * inv)) - hr
+            for dy in range(-kernel, kernel + 1):
+                for dx in range(-kernel, kernel + 1):
+                    t, v, n = _state(table, vh, hr + dy, hc + dx)
+                    if v == 0 or 10 * n <= v:
                         continue
-                rr = (hr + dy) & TILE_MASK
-                cc = (hc + dx) & TILE_MASK
-                mx = sxy[t, rr, cc, 0] / n - hx
-                my = sxy[t, rr, cc, 1] / n - hy
-                d2 = mx * mx + my * my
-                if d2 < best:
-                    best = d2
-                    found = True
+                    _, fv, fn = _state(table, vh, hr + dy + fr, hc + dx + fc)
+                    if fv > 0 and 10 * fn >= fv:
+                        continue
+                    rr = (hr + dy) & TILE_MASK
+                    cc = (hc + dx) & TILE_MASK
+                    mx = sxy[t, rr, cc, 0] / n - hx
+                    my = sxy[t, rr, cc, 1] / n - hy
+                    d2 = mx * mx + my * my
+                    if d2 < best:
+                        best = d2
+                        found = True
+        elif kernel == 1 and 0 < (hr & TILE_MASK) < TILE_MASK and 0 < (hc & TILE_MASK) < TILE_MASK \
+                and hr >= 0 and hc >= 0 and (hr >> TILE_SHIFT) < th and (hc >> TILE_SHIFT) < tw:
+            # the 3 x 3 cells lie inside one tile (36 of 64 positions): one table lookup, no bounds checks
+            t = table[hr >> TILE_SHIFT, hc >> TILE_SHIFT]
+            if t >= 0:
+                lr = hr & TILE_MASK
+                lc = hc & TILE_MASK
+                for dy in range(-1, 2):
+                    for dx in range(-1, 2):
+                        v = vh[t, lr + dy, lc + dx, 0]
+                        n = vh[t, lr + dy, lc + dx, 1]
+                        if 10 * n <= v:
+                            continue
+                        mx = sxy[t, lr + dy, lc + dx, 0] / n - hx
+                        my = sxy[t, lr + dy, lc + dx, 1] / n - hy
+                        d2 = mx * mx + my * my
+                        if d2 < best:
+                            best = d2
+                            found = True
+        else:
+            for dy in range(-kernel, kernel + 1):
+                for dx in range(-kernel, kernel + 1):
+                    t, v, n = _state(table, vh, hr + dy, hc + dx)
+                    if 10 * n <= v:  # occupancy > FULLNESS (0.1) needs n / v > 0.1 (and so v > 0)
+                        continue
+                    rr = (hr + dy) & TILE_MASK
+                    cc = (hc + dx) & TILE_MASK
+                    mx = sxy[t, rr, cc, 0] / n - hx
+                    my = sxy[t, rr, cc, 1] / n - hy
+                    d2 = mx * mx + my * my
+                    if d2 < best:
+                        best = d2
+                        found = True
         if found:
             score += wts[i] * math.exp(-best / sigma)
             matched += 1
