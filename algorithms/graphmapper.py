@@ -92,6 +92,12 @@ class GraphMapperParams:
                                   "uniform spread over this fraction of the search window (1: all of it, a "
                                   "featureless corridor; 0.5 also half of it, or two equal peaks 15 cm apart)",
                                   minimum=0.0, maximum=1.0)
+    ambiguity_surface_points: float = param(0.0, "ambiguity_fusion: and only where the scan's own surfaces leave that "
+                                            "axis as open, with at most this many points seen head-on along it "
+                                            "(the information of its surface normals along the axis, Censi 2007); "
+                                            "0: no such check (the default: a corridor's end wall that the scan sees "
+                                            "but the map does not have yet fails it, and the drift comes back)",
+                                            "points", minimum=0.0)
     ignore_unseen: bool = param(False, "points of a scan that no scan it is matched against observed (beyond their "
                                 "range, in their no-return gaps, outside their field of view) do not vote in the "
                                 "match: they would pull it towards wherever they land on mapped surfaces, and in "
@@ -131,7 +137,8 @@ class GraphMapperParams:
             Penalties(self.distance_variance_penalty, self.angle_variance_penalty, self.minimum_distance_penalty,
                       self.minimum_angle_penalty, self.coarse_search_angle_offset, self.coarse_angle_resolution,
                       self.fine_search_angle_offset), self.loop_gate_chi2, self.weak_axis_fusion,
-            self.ignore_unseen, self.surface_incidence, self.ambiguity_fusion, self.ambiguity_span)
+            self.ignore_unseen, self.surface_incidence, self.ambiguity_fusion, self.ambiguity_span,
+            self.ambiguity_surface_points)
 
 
 class GraphMapper:

@@ -61,6 +61,7 @@ class FrontEndSettings:
     surface_incidence: float = 0.0  # rad: reference hits are joined into surfaces seen down to this incidence (0: off)
     ambiguity_fusion: bool = False  # fuse the match with the odometry along its response's widest axis by their variances
     ambiguity_span: float = 0.5  # ambiguous: plausible positions spread as a uniform spread over this fraction of the window
+    ambiguity_surface_points: float = 0.0  # and the scan's surfaces see at most this many points head-on along the axis (0: any)
 
 
 PRIOR_VAR_T = 0.05**2  # m^2 per unit of motion: the odometry's noise before it is learned (poor wheels: 5 %)
@@ -357,7 +358,7 @@ class GraphFrontEnd:
         weak = None
         if odometry is not None and (self.s.weak_axis_fusion or self.s.ambiguity_fusion):
             odometric = self._odometric(prev, odometry)
-            weak = self._weak_axis(geometry, m, odometric, odometry)
+            weak = self._weak_axis(geometry, m, odometric, odometry, local)
             if weak is not None:
                 m = _odometry_along(m, odometric, *weak)
         k = g.add_node(m.pose, local)
@@ -409,7 +410,7 @@ class GraphFrontEnd:
             last = g.poses[len(g) - 1]
             inc = _between(last, guess)
             odometry_pose = self._odometric(last, inc)
-            weak = self._weak_axis(self._geometry(local), m, odometry_pose, inc)
+            weak = self._weak_axis(self._geometry(local), m, odometry_pose, inc, local)
             if weak is not None:
                 m = _odometry_along(m, odometry_pose, *weak)
         return m.pose
@@ -424,14 +425,17 @@ class GraphFrontEnd:
         return d.weak_axis, weak_axis_variance(d, max(self.s.sequential.resolution,
                                                       self.s.sequential.smear_deviation))
 
-    def _ambiguity(self, m: Match, odometric: NDArray[np.float64]) -> tuple[NDArray[np.float64], float] | None:
+    def _ambiguity(self, m: Match, odometric: NDArray[np.float64], local: NDArray[np.float64]
+                   ) -> tuple[NDArray[np.float64], float] | None:
         """The axis (base frame) along which the scan alone leaves the match open, and the match's variance
         there (:meth:`.CorrelativeMatcher._spread`). Ambiguous means that the positions along that axis within
         ``AMBIGUITY_WINDOW`` of the best spread at least as widely as a uniform spread over ``ambiguity_span`` of
         the search window (1: all of it, a featureless corridor's axis; 0.5 also two equal peaks 15 cm apart),
-        with the ``odometric`` pose among the positions the scan cannot rule out: where the
-        scan does rule it out, the odometry slipped and the match decides. None where it is not ambiguous, or
-        where the fusion is off."""
+        with the ``odometric`` pose among the positions the scan cannot rule out (where the scan does rule it
+        out, the odometry slipped and the match decides), and with the scan's own surfaces seeing at most
+        ``ambiguity_surface_points`` points head-on along the axis (:mod:`.degeneracy`): where they see more, the
+        scan does fix that axis and the flat response comes from elsewhere (a sparse or smeared map), which the
+        odometry does not explain. None where it is not ambiguous, or where the fusion is off."""
         sp = m.spread
         if not self.s.ambiguity_fusion or sp is None:
             return None
@@ -442,17 +446,23 @@ class GraphFrontEnd:
             return None
         c, s = math.cos(float(m.pose[2])), math.sin(float(m.pose[2]))
         ax, ay = float(sp.axis[0]), float(sp.axis[1])
-        return np.array([c * ax + s * ay, -s * ax + c * ay]), sp.variance
+        axis = np.array([c * ax + s * ay, -s * ax + c * ay])
+        if self.s.ambiguity_surface_points > 0.0:
+            d = degeneracy(local)
+            along = float(axis @ d.weak_axis) ** 2  # the information along the axis: λ_weak·cos² + λ_strong·sin²
+            if d.weak_points * along + d.strong_points * (1.0 - along) > self.s.ambiguity_surface_points:
+                return None
+        return axis, sp.variance
 
     def _weak_axis(self, geometry: tuple[NDArray[np.float64], float] | None, m: Match,
-                   odometric: NDArray[np.float64], odometry: NDArray[np.float64]
+                   odometric: NDArray[np.float64], odometry: NDArray[np.float64], local: NDArray[np.float64]
                    ) -> tuple[NDArray[np.float64], float] | None:
         """The weak axis and the weight of the match along it against the odometric increment ``odometry``, by
         their variances (the odometry's learned online, ``PRIOR_VAR_T`` per unit of motion until it is); None
         where both fusions are off or the match is at least as precise as the odometry along its axes. The axis
         comes from the scan's surfaces (``weak_axis_fusion``) or the match's response (``ambiguity_fusion``, with
         ``odometric`` the odometry's pose); with both on, the one where the match earns the least weight."""
-        axes = [a for a in (geometry, self._ambiguity(m, odometric)) if a is not None]
+        axes = [a for a in (geometry, self._ambiguity(m, odometric, local)) if a is not None]
         if not axes:
             return None
         noise = self.gate.noise()

@@ -122,11 +122,12 @@ def test_the_ambiguity_axis_is_the_corridors_in_the_base_frame(phi: float, headi
     pose = np.array([0.0, 0.0, heading])
     fe = _ambiguity_front_end()
     scan = _scan_from(pose, corridor, 5)
-    m = fe.seq.match(scan[np.hypot(scan[:, 0], scan[:, 1]) < 4.0], pose, corridor, True, True, spread=True)
+    near = scan[np.hypot(scan[:, 0], scan[:, 1]) < 4.0]
+    m = fe.seq.match(near, pose, corridor, True, True, spread=True)
     along = np.array([math.cos(phi), math.sin(phi)])
     for odometric_offset in (0.0, 0.1, -0.13):  # anywhere along the corridor is as good to the scan
-        assert fe._ambiguity(m, pose + np.r_[odometric_offset * along, 0.0]) is not None
-    amb = fe._ambiguity(m, pose)
+        assert fe._ambiguity(m, pose + np.r_[odometric_offset * along, 0.0], near) is not None
+    amb = fe._ambiguity(m, pose, near)
     assert amb is not None
     axis, var = amb
     assert abs(float(axis @ [math.cos(phi - heading), math.sin(phi - heading)])) > 0.99
@@ -143,21 +144,23 @@ def test_a_room_is_not_ambiguous_and_two_equal_peaks_are() -> None:
     room = _room()
     truth = np.array([2.2, 1.1, 0.3])
     for offset in ([0.0, 0.0, 0.0], [0.08, -0.05, 0.1]):
-        m = fe.seq.match(_scan_from(truth, room), truth + offset, room, True, True, spread=True)
+        scan = _scan_from(truth, room)
+        m = fe.seq.match(scan, truth + offset, room, True, True, spread=True)
         assert m.spread is not None and m.spread.variance < 0.02**2
-        assert fe._ambiguity(m, truth) is None
+        assert fe._ambiguity(m, truth, scan) is None
     posts = np.array([(0.12 * k + dx, y) for k in range(-40, 41) for dx in np.linspace(-0.01, 0.01, 5)
                       for y in (-1.5, 1.5)])
     at = np.array([0.0, 0.0, 0.0])
     seen = posts[np.abs(posts[:, 0]) < 3.0]  # the row of posts runs on beyond the scan
+    seen = seen[np.argsort(np.arctan2(seen[:, 1], seen[:, 0]))]  # in beam order, as a scan
     m = fe.seq.match(seen, at, posts, True, True, spread=True)
-    amb = fe._ambiguity(m, at + [0.12, 0.0, 0.0])  # the odometry on the next peak: the scan cannot tell
+    amb = fe._ambiguity(m, at + [0.12, 0.0, 0.0], seen)  # the odometry on the next peak: the scan cannot tell
     assert amb is not None
     axis, var = amb
     assert abs(axis[0]) > 0.99
     assert var == pytest.approx(2 / 3 * 0.12**2, rel=0.2)
     # the odometry between two peaks, where the scan rules it out: it slipped, and the match decides
-    assert fe._ambiguity(m, at + [0.06, 0.0, 0.0]) is None
+    assert fe._ambiguity(m, at + [0.06, 0.0, 0.0], seen) is None
 
 
 def test_the_ambiguity_axis_is_none_with_the_fusion_off() -> None:
@@ -168,8 +171,35 @@ def test_the_ambiguity_axis_is_none_with_the_fusion_off() -> None:
     pose = np.array([0.0, 0.0, 0.0])
     t = np.linspace(-4, 4, 1600)
     corridor = np.vstack([np.column_stack([t, np.full_like(t, -1.0)]), np.column_stack([t, np.full_like(t, 1.0)])])
-    m = fe.seq.match(_scan_from(pose, corridor, 5), pose, corridor, True, True, spread=True)
-    assert fe._ambiguity(m, pose) is None
+    scan = _scan_from(pose, corridor, 5)
+    m = fe.seq.match(scan, pose, corridor, True, True, spread=True)
+    assert fe._ambiguity(m, pose, scan) is None
+
+
+def test_the_surface_check_refuses_a_flat_response_along_an_axis_the_scan_sees_head_on() -> None:
+    """The map has a corridor's walls but not the end wall that the scan sees 2.5 m ahead: the end wall's points
+    vote for no shift, so the response is as flat along the corridor as a featureless one's, while the scan's
+    own surfaces see dozens of points head-on along that axis. The surface check (``ambiguity_surface_points``
+    5) refuses it; without the check (the default: this is how a corridor looks while its end wall is not yet
+    mapped, and refusing it brings the drift back) the front end takes it as the corridor's axis."""
+    from dataclasses import replace
+
+    from smokenav.algorithms.graphslam import GraphFrontEnd
+    from smokenav.algorithms.karto import SpaBackend
+
+    t = np.linspace(-6, 6, 2400)
+    walls = np.vstack([np.column_stack([t, np.full_like(t, -1.0)]), np.column_stack([t, np.full_like(t, 1.0)])])
+    end = np.column_stack([np.full(200, 2.5), np.linspace(-0.99, 0.99, 200)])
+    pose = np.array([0.0, 0.0, 0.0])
+    scan = _scan_from(pose, np.vstack([walls[walls[:, 0] < 2.5], end]))
+    scan = scan[np.hypot(scan[:, 0], scan[:, 1]) < 4.0]
+    fe = _ambiguity_front_end()
+    on = GraphFrontEnd(replace(fe.s, ambiguity_surface_points=5.0), SpaBackend(10))
+    m = fe.seq.match(scan, pose, walls, True, True, spread=True)
+    assert m.spread is not None and abs(m.spread.axis[0]) > 0.99
+    assert on._ambiguity(m, pose, scan) is None
+    amb = fe._ambiguity(m, pose, scan)
+    assert amb is not None and abs(amb[0][0]) > 0.99
 
 
 def test_valid_points_drop_the_far_side_of_a_wall() -> None:
