@@ -18,6 +18,7 @@ Each Gauss-Newton step moves at most one cell of its level: undamped, a near-sin
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,7 +31,7 @@ from smokenav.core.log import Frame
 from . import kernels
 from .api import MapperOutput, SensorSetup
 from .beams import BeamProjector
-from .kernels import MapPyramid, UpdateModel, gauss_newton_match
+from .kernels import MapPyramid, UpdateModel, gauss_newton_pyramid
 from .params import param, validate
 from .poses import KeyedTracker
 
@@ -104,21 +105,21 @@ class HectorMapper:
 
     def _match(self, guess: Pose2D, pts: np.ndarray, weights: np.ndarray | None) -> Pose2D:
         assert self.maps is not None
-        xi = guess.as_array()
         w = _NO_WEIGHTS if weights is None else weights.astype(np.float64)
-        for k in range(len(self.maps) - 1, -1, -1):
-            g = self.maps[k]
-            xi, _ = gauss_newton_match(g.prob, g.origin_x, g.origin_y, g.resolution, pts, w, xi,
-                                       self.p.iterations_fine if k == 0 else self.p.iterations_coarse,
-                                       self.p.max_angle_step, self.p.line_search, g.resolution)
+        levels = self.maps.levels
+        xi = gauss_newton_pyramid(tuple(g.prob for g in levels), np.array([(g.origin_x, g.origin_y) for g in levels]),
+                                  np.array([g.resolution for g in levels]), pts, w, guess.as_array(),
+                                  self.p.iterations_coarse, self.p.iterations_fine, self.p.max_angle_step,
+                                  self.p.line_search)
         return Pose2D(float(xi[0]), float(xi[1]), float(xi[2]))
 
     def _needs_update(self, est: Pose2D) -> bool:
-        if self.last_update is None:
+        last = self.last_update
+        if last is None:
             return True
-        d = self.last_update.between(est)
-        return (np.hypot(d.x, d.y) > self.p.map_update_distance_thresh
-                or abs(wrap_angle(d.theta)) > self.p.map_update_angle_thresh)
+        # the travel and turn since the last update (a rotation keeps the distance, so no composition is needed)
+        return (math.hypot(est.x - last.x, est.y - last.y) > self.p.map_update_distance_thresh
+                or abs(wrap_angle(est.theta - last.theta)) > self.p.map_update_angle_thresh)
 
     def state(self) -> dict[str, Any]:
         """The current pose and map (for plots)."""

@@ -19,6 +19,7 @@ from smokenav.algorithms.kernels import (
     bilinear_prob,
     distance_map,
     gauss_newton_match,
+    gauss_newton_pyramid,
     likelihood_field,
     line_cells,
     update_rays,
@@ -169,6 +170,19 @@ def test_gauss_newton_recovers_a_known_offset_on_a_pyramid() -> None:
         g = maps[k]
         xi, _ = gauss_newton_match(g.prob, g.origin_x, g.origin_y, g.resolution, pts, np.ones(0), xi, 5 if k == 0 else 3, 0.2)
     assert math.hypot(xi[0] - optimum[0], xi[1] - optimum[1]) < 0.05 and abs(xi[2] - optimum[2]) < 0.01
+    # the pyramid in one call is those level-by-level calls (each step clamped to a cell of its level, as hector)
+    for backtrack in (False, True):
+        start = np.array([true.x + 0.12, true.y - 0.09, true.theta + 0.06])
+        xi = start.copy()
+        for k in (2, 1, 0):
+            g = maps[k]
+            xi, _ = gauss_newton_match(g.prob, g.origin_x, g.origin_y, g.resolution, pts, np.ones(0), xi,
+                                       5 if k == 0 else 3, 0.2, backtrack, g.resolution)
+        one = gauss_newton_pyramid(tuple(g.prob for g in maps.levels),
+                                   np.array([(g.origin_x, g.origin_y) for g in maps.levels]),
+                                   np.array([g.resolution for g in maps.levels]), pts, np.ones(0), start, 3, 5, 0.2,
+                                   backtrack)
+        assert np.array_equal(one, xi) and not np.array_equal(one, start)
 
 
 def test_distance_map_is_the_brute_force_distance() -> None:

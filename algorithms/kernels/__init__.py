@@ -9,7 +9,7 @@
 
 from .fields import distance_map, likelihood_field
 from .gridmap import GridMap, GrowingGrid, MapPyramid, UpdateModel
-from .lookup import bilinear_prob, gauss_newton_match
+from .lookup import bilinear_prob, gauss_newton_match, gauss_newton_pyramid
 from .raytrace import line_cells, update_rays
 
 __all__ = [
@@ -20,6 +20,7 @@ __all__ = [
     "bilinear_prob",
     "distance_map",
     "gauss_newton_match",
+    "gauss_newton_pyramid",
     "likelihood_field",
     "line_cells",
     "update_rays",
@@ -67,6 +68,9 @@ def warmup() -> None:
                 np.ones(ends.shape[0], np.float32))
     bilinear_prob(prob, 0.0, 0.0, 0.05, ends)
     gauss_newton_match(prob, 0.0, 0.0, 0.05, ends, np.ones(0), np.zeros(3), 1, 0.2, True)
+    for n in (1, 2, 3):  # the pyramids of 1-3 levels
+        gauss_newton_pyramid((prob,) * n, np.zeros((n, 2)), np.full(n, 0.05), ends, np.ones(0), np.zeros(3), 1, 1, 0.2,
+                             False)
     line_cells(0, 0, 3, 5)
     m = np.full((8, 8), 32750, dtype=np.uint16)
     seen = np.zeros((8, 8), dtype=np.bool_)

@@ -187,3 +187,19 @@ def gauss_newton_match(prob: NDArray[np.float32], origin_x: float, origin_y: flo
             break
     xi[2] = math.atan2(math.sin(xi[2]), math.cos(xi[2]))
     return xi, H
+
+
+@njit(cache=True)
+def gauss_newton_pyramid(probs: tuple[NDArray[np.float32], ...], origins: NDArray[np.float64],
+                         resolutions: NDArray[np.float64], points: NDArray[np.float64], weights: NDArray[np.float64],
+                         pose: NDArray[np.float64], iterations_coarse: int, iterations_fine: int,
+                         max_angle_step: float, backtrack: bool) -> NDArray[np.float64]:
+    """:func:`gauss_newton_match` coarse to fine over a map pyramid in one call (hector_mapping's
+    ``matchData`` over its levels): level k (0 finest) reads ``probs[k]`` at ``origins[k]`` and
+    ``resolutions[k]``, starts from the coarser level's pose, and clamps each step to one of its cells."""
+    xi = pose.copy()
+    for k in range(len(probs) - 1, -1, -1):
+        xi, _ = gauss_newton_match(probs[k], origins[k, 0], origins[k, 1], resolutions[k], points, weights, xi,
+                                   iterations_fine if k == 0 else iterations_coarse, max_angle_step, backtrack,
+                                   resolutions[k])
+    return xi
