@@ -3,11 +3,12 @@ every scan (nodes, and odometry fill-in between them), and the map rendered from
 
 Parameter names and defaults are slam_karto's (open_karto's Mapper), in SI units; open_karto squares
 three of them internally (distance and angle variance penalties, coarse loop variance), which appear
-here already squared. Four defaults differ, measured on the shared logs and generated worlds (README): beams
+here already squared. Five defaults differ, measured on the shared logs and generated worlds (README): beams
 are used to 20 m (open_karto: 12 m), scans between nodes are matched against the node buffer for their pose
-(``fill_in=match``) instead of composed from odometry, loop closures pass the loop gate (:mod:`.loopgate`), and
+(``fill_in=match``) instead of composed from odometry, loop closures pass the loop gate (:mod:`.loopgate`),
 the back end down-weights closures the rest of the graph contradicts (``dcs_phi``, Dynamic Covariance Scaling:
-:mod:`.graph.spa`). The ``open-karto`` preset restores all four.
+:mod:`.graph.spa`), and where the match's response cannot place the scan along an axis (a featureless
+corridor's) the odometry does (``ambiguity_fusion``). The ``open-karto`` preset restores all five.
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ class GraphMapperParams:
                                    "take the variance-weighted mean of the match's and the odometry's position, "
                                    "the match's variance from its surface normals and the odometry's learned "
                                    "online")
-    ambiguity_fusion: bool = param(False, "where the match's response leaves its position ambiguous (flat, a ridge "
+    ambiguity_fusion: bool = param(True, "where the match's response leaves its position ambiguous (flat, a ridge "
                                    "along a corridor, or a second peak: its response-weighted covariance, Olson "
                                    "2009, spread along one axis), take the variance-weighted mean of the match's "
                                    "and the odometry's position along that axis, the odometry's variance learned "

@@ -59,7 +59,7 @@ class FrontEndSettings:
     weak_axis_fusion: bool = False  # fuse the match with the odometry along the scan's weak axis by their variances
     ignore_unseen: bool = False  # points of a scan that no reference scan observed do not vote in its match
     surface_incidence: float = 0.0  # rad: reference hits are joined into surfaces seen down to this incidence (0: off)
-    ambiguity_fusion: bool = False  # fuse the match with the odometry along its response's widest axis by their variances
+    ambiguity_fusion: bool = True  # fuse the match with the odometry along its response's widest axis by their variances
     ambiguity_span: float = 0.5  # ambiguous: plausible positions spread as a uniform spread over this fraction of the window
     ambiguity_surface_points: float = 0.0  # and the scan's surfaces see at most this many points head-on along the axis (0: any)
 

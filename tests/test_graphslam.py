@@ -164,10 +164,12 @@ def test_a_room_is_not_ambiguous_and_two_equal_peaks_are() -> None:
 
 
 def test_the_ambiguity_axis_is_none_with_the_fusion_off() -> None:
+    from dataclasses import replace
+
     from smokenav.algorithms.graphslam import GraphFrontEnd
     from smokenav.algorithms.karto import SpaBackend
 
-    fe = GraphFrontEnd(GraphMapperParams().front_end(), SpaBackend(10))
+    fe = GraphFrontEnd(replace(GraphMapperParams().front_end(), ambiguity_fusion=False), SpaBackend(10))
     pose = np.array([0.0, 0.0, 0.0])
     t = np.linspace(-4, 4, 1600)
     corridor = np.vstack([np.column_stack([t, np.full_like(t, -1.0)]), np.column_stack([t, np.full_like(t, 1.0)])])
@@ -333,16 +335,17 @@ def test_two_rooms_alike_are_not_folded_onto_each_other_with_perfect_odometry(cl
     assert ate(r.output.trajectory, sim.truth).translation_m.rmse <= 0.02
 
 
-@pytest.mark.parametrize("option", [{"weak_axis_fusion": True}, {"ambiguity_fusion": True, "ambiguity_span": 0.5}],
-                         ids=["weak-axis", "ambiguity"])
+@pytest.mark.parametrize("option", [{"weak_axis_fusion": True, "ambiguity_fusion": False},
+                                    {"ambiguity_fusion": True, "ambiguity_span": 0.5}], ids=["weak-axis", "ambiguity"])
 def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position(option: dict[str, object]) -> None:
     """gen-corridor-2 (walls without features, URG-04LX, wheel noise at the catalogue's defaults): karto's
     correlative match drifts along the corridor (more of the scan laid on walls already mapped as it shifts
     back). With ``weak_axis_fusion`` the position along the scan's weak axis (its surface normals all point
     across the corridor) is the variance-weighted mean of the match's and the odometry's, and there the match
     has no information; the scans still fix heading and the cross-track position: far better than either the
-    bare match or the odometry alone. ``ambiguity_fusion`` finds the same axis from the match's response (flat
-    along the corridor once the odometry penalty is divided out) instead of the scan's normals."""
+    bare match or the odometry alone. ``ambiguity_fusion`` (on by default) finds the same axis from the match's
+    response (flat along the corridor once the odometry penalty is divided out) instead of the scan's normals;
+    "bare" is karto with both off."""
     from dataclasses import replace
 
     from smokenav.algorithms.odometry import OdometryMapper
@@ -358,6 +361,6 @@ def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position(opt
         return ate(run_mapper(log, Stage(cls.name, cls, p), 0).output.trajectory, sim.truth).translation_m.rmse
 
     odometry = err(OdometryMapper)
-    default = err(KartoMapper)
+    default = err(KartoMapper, ambiguity_fusion=False)
     fallback = err(KartoMapper, **option)
     assert fallback < 0.25 * odometry and fallback < 0.25 * default, (fallback, odometry, default)
