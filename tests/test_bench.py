@@ -522,8 +522,12 @@ def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(
     # stderr to a file, not a pipe: nobody reads a pipe until the bench ends, and the bench's progress lines
     # fill its 64 kB under load, so the bench blocked writing and never reached its exit (a 60 s timeout in CI)
     err = tmp_path / "stderr.txt"
+    # Ctrl-C as a terminal delivers it: SIGINT at its default disposition in the bench. A test runner started as a
+    # background job of a shell without job control (`( make test & )`) ignores SIGINT and the bench would inherit
+    # that: Python then installs no KeyboardInterrupt handler and the signal is dropped
     with err.open("wb") as sink:
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=sink, start_new_session=True)
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=sink, start_new_session=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 240
     workers: list[psutil.Process] = []
     done: list[Path] = []
