@@ -106,12 +106,10 @@ class HectorMapper:
     def _match(self, guess: Pose2D, pts: np.ndarray, weights: np.ndarray | None) -> Pose2D:
         assert self.maps is not None
         w = _NO_WEIGHTS if weights is None else weights.astype(np.float64)
-        levels = self.maps.levels
-        xi = gauss_newton_pyramid(tuple(g.prob for g in levels), np.array([(g.origin_x, g.origin_y) for g in levels]),
-                                  np.array([g.resolution for g in levels]), pts, w, guess.as_array(),
-                                  self.p.iterations_coarse, self.p.iterations_fine, self.p.max_angle_step,
-                                  self.p.line_search)
-        return Pose2D(float(xi[0]), float(xi[1]), float(xi[2]))
+        probs, origins, resolutions = self.maps.match_arrays()
+        return Pose2D(*gauss_newton_pyramid(probs, origins, resolutions, pts, w, guess.x, guess.y, guess.theta,
+                                            self.p.iterations_coarse, self.p.iterations_fine, self.p.max_angle_step,
+                                            self.p.line_search))
 
     def _needs_update(self, est: Pose2D) -> bool:
         last = self.last_update

@@ -87,17 +87,27 @@ class KeyedTracker:
         self.pose = Pose2D()
         self.keys: list[tuple[float, float, float]] = []
         self.poses = ScanPoses()
-        self._odom = OdometryDelta()
         self._since_key = Pose2D()
-        self._delta = Pose2D()
+        self._last_odom: Pose2D | None = None
+        # the odometry at the previous frame that had some and at this one, when both exist: the increment
+        # is composed only when it is used (every frame with odometry, a skipped one without)
+        self._pair: tuple[Pose2D, Pose2D] | None = None
+
+    def _delta(self) -> Pose2D:
+        return Pose2D() if self._pair is None else self._pair[0].between(self._pair[1])
 
     def predict(self, odometry: Pose2D | None) -> Pose2D:
-        self._delta, from_odom = self._odom.step(odometry)
-        return self.pose.compose(self._delta) if (self.use_odometry and from_odom) else self.pose
+        if odometry is None:
+            self._pair = None
+        else:
+            self._pair = None if self._last_odom is None else (self._last_odom, odometry)
+            self._last_odom = odometry
+        return self.pose.compose(self._delta()) if (self.use_odometry and self._pair is not None) else self.pose
 
     def skip(self, stamp_ns: int) -> Pose2D:
-        self._since_key = self._since_key.compose(self._delta)
-        self.pose = self.pose.compose(self._delta)
+        delta = self._delta()
+        self._since_key = self._since_key.compose(delta)
+        self.pose = self.pose.compose(delta)
         self.poses.offset(stamp_ns, len(self.keys) - 1, self._since_key)
         return self.pose
 

@@ -180,7 +180,7 @@ def test_gauss_newton_recovers_a_known_offset_on_a_pyramid() -> None:
                                        5 if k == 0 else 3, 0.2, backtrack, g.resolution)
         one = gauss_newton_pyramid(tuple(g.prob for g in maps.levels),
                                    np.array([(g.origin_x, g.origin_y) for g in maps.levels]),
-                                   np.array([g.resolution for g in maps.levels]), pts, np.ones(0), start, 3, 5, 0.2,
+                                   np.array([g.resolution for g in maps.levels]), pts, np.ones(0), *start, 3, 5, 0.2,
                                    backtrack)
         assert np.array_equal(one, xi) and not np.array_equal(one, start)
 
@@ -272,3 +272,28 @@ def test_a_cold_numba_cache_is_detected(tmp_path, monkeypatch) -> None:
     shutil.copytree(Path(kernels.__file__).parent, copy, ignore=shutil.ignore_patterns("__pycache__"))
     monkeypatch.setattr(kernels, "__file__", str(copy / "__init__.py"))
     assert not cache_is_warm()  # no cache beside these sources
+
+
+@given(seed=st.integers(0, 2**16), weighted=st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_one_gauss_newton_step_solves_the_normal_equations(seed, weighted) -> None:
+    """One step is ξ + H⁻¹ Σ w Jᵀ(1 − M) with H = Σ w JᵀJ (Kohlbrecher et al. 2011, eq. 12), J from the
+    bilinear interpolant's gradient (``bilinear_prob``), computed here with numpy on a random map."""
+    rng = np.random.default_rng(seed)
+    prob = rng.uniform(0.05, 0.95, (48, 48)).astype(np.float32)
+    pts = rng.uniform(-0.8, 0.8, (60, 2))
+    pose = np.array([1.2 + rng.uniform(-0.1, 0.1), 1.2 + rng.uniform(-0.1, 0.1), rng.uniform(-1.0, 1.0)])
+    w = rng.uniform(0.2, 1.0, 60) if weighted else np.ones(0)
+    xi, H = gauss_newton_match(prob, 0.0, 0.0, 0.05, pts, w, pose, 1, 10.0)  # no clamp on the step
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    world = np.column_stack((pose[0] + c * pts[:, 0] - s * pts[:, 1], pose[1] + s * pts[:, 0] + c * pts[:, 1]))
+    m = bilinear_prob(prob, 0.0, 0.0, 0.05, world)
+    J = np.column_stack((m[:, 1], m[:, 2], m[:, 1] * (-s * pts[:, 0] - c * pts[:, 1])
+                         + m[:, 2] * (c * pts[:, 0] - s * pts[:, 1])))
+    ww = w if weighted else np.ones(60)
+    H_ref = (J * ww[:, None]).T @ J
+    step = np.linalg.solve(H_ref, J.T @ (ww * (1.0 - m[:, 0])))
+    assert np.allclose(H, H_ref, rtol=1e-9, atol=1e-9)
+    expected = pose + step
+    expected[2] = math.atan2(math.sin(expected[2]), math.cos(expected[2]))
+    assert np.allclose(xi, expected, rtol=1e-7, atol=1e-9)

@@ -69,7 +69,7 @@ def warmup() -> None:
     bilinear_prob(prob, 0.0, 0.0, 0.05, ends)
     gauss_newton_match(prob, 0.0, 0.0, 0.05, ends, np.ones(0), np.zeros(3), 1, 0.2, True)
     for n in (1, 2, 3):  # the pyramids of 1-3 levels
-        gauss_newton_pyramid((prob,) * n, np.zeros((n, 2)), np.full(n, 0.05), ends, np.ones(0), np.zeros(3), 1, 1, 0.2,
+        gauss_newton_pyramid((prob,) * n, np.zeros((n, 2)), np.full(n, 0.05), ends, np.ones(0), 0.0, 0.0, 0.0, 1, 1, 0.2,
                              False)
     line_cells(0, 0, 3, 5)
     m = np.full((8, 8), 32750, dtype=np.uint16)
@@ -80,7 +80,8 @@ def warmup() -> None:
     pattern_search(m, 0.0, 0.0, 0.05, ends, np.zeros(3), 0.01, 0.01, 10)
     from smokenav.algorithms.beams import _project
 
-    _project(np.array([1.0, np.inf, np.nan], dtype=np.float32), np.ones((3, 2)), 0.0, 0.0, 0.1, 10.0, 2.0)
+    _project(np.array([1.0, np.inf, np.nan], dtype=np.float32), np.ones((3, 2)), 0.0, 0.0, 0.1, 10.0, 2.0,
+             np.empty(3, np.int64))
     from .correlative import (correlate, correlate_pruned, fill_grid, smear_kernel, valid_points, valid_points_many,
                               window_max)
 

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from smokenav.core.geometry import Pose2D
@@ -100,20 +101,39 @@ class GrowingGrid:
         h = int(round((ny1 - ny0) / r))
         oh, ow = self.shape
         for name, (dtype, fill) in self._layers().items():
-            new = np.full((h, w), fill, dtype=dtype)
+            new = np.empty((h, w), dtype=dtype)  # the old layer, and the fill only around it
+            new[:dr] = fill
+            new[dr + oh:] = fill
+            new[dr:dr + oh, :dc] = fill
+            new[dr:dr + oh, dc + ow:] = fill
             new[dr:dr + oh, dc:dc + ow] = getattr(self, name)
             setattr(self, name, new)
         self.origin_x, self.origin_y = nx0, ny0
         return True
 
     def ensure_rays(self, sensor_xy: tuple[float, float], ends: NDArray[np.float64]) -> None:
-        sx, sy = sensor_xy
-        self.ensure(min(float(ends[:, 0].min()), sx), min(float(ends[:, 1].min()), sy),
-                    max(float(ends[:, 0].max()), sx), max(float(ends[:, 1].max()), sy))
+        self.ensure(*rays_box(float(sensor_xy[0]), float(sensor_xy[1]), ends))
 
     def crop_box(self, known: NDArray[np.bool_]) -> tuple[slice, slice, float, float]:
         """Slices of the bounding box of ``known`` and its origin."""
         return crop_box(known, self.origin_x, self.origin_y, self.resolution)
+
+
+@njit(cache=True)
+def rays_box(sx: float, sy: float, ends: NDArray[np.float64]) -> tuple[float, float, float, float]:
+    """The bounding box (xmin, ymin, xmax, ymax) of a sensor origin and its beam ends."""
+    x0 = sx
+    y0 = sy
+    x1 = sx
+    y1 = sy
+    for i in range(ends.shape[0]):
+        x = ends[i, 0]
+        y = ends[i, 1]
+        x0 = min(x0, x)
+        x1 = max(x1, x)
+        y0 = min(y0, y)
+        y1 = max(y1, y)
+    return x0, y0, x1, y1
 
 
 def crop_box(known: NDArray[np.bool_], origin_x: float, origin_y: float, resolution: float
@@ -150,12 +170,14 @@ class GridMap(GrowingGrid):
         return layers
 
     def integrate(self, sensor_xy: tuple[float, float], ends: NDArray[np.float64], hit: NDArray[np.bool_],
-                  model: UpdateModel, weights: NDArray[np.float32] | None = None) -> int:
+                  model: UpdateModel, weights: NDArray[np.float32] | None = None,
+                  box: tuple[float, float, float, float] | None = None) -> int:
         """Add one scan (map-frame beam ends; ``weights`` per end scale the occupied updates, see
-        :func:`~.raytrace.update_rays`); returns the number of cells marked occupied."""
+        :func:`~.raytrace.update_rays`); returns the number of cells marked occupied. ``box`` is
+        :func:`rays_box` of the scan, when the caller has it already."""
         if ends.shape[0] == 0:
             return 0
-        self.ensure_rays(sensor_xy, ends)
+        self.ensure(*(box or rays_box(float(sensor_xy[0]), float(sensor_xy[1]), ends)))
         self.scan_id += 1
         return int(update_rays(self.lo, self.prob, self.mark, self.scan_id, self.origin_x, self.origin_y, self.resolution,
                                float(sensor_xy[0]), float(sensor_xy[1]),
@@ -187,6 +209,7 @@ class MapPyramid:
             raise ValueError(f"a map pyramid needs at least 1 level, got {levels}")
         coarse = resolution * 2 ** (levels - 1)
         self.levels = [GridMap(resolution * 2 ** k, centre, size_m, align=coarse) for k in range(levels)]
+        self._arrays: tuple[tuple[NDArray[np.float32], ...], NDArray[np.float64], NDArray[np.float64]] | None = None
 
     def __len__(self) -> int:
         return len(self.levels)
@@ -194,7 +217,20 @@ class MapPyramid:
     def __getitem__(self, k: int) -> GridMap:
         return self.levels[k]
 
+    def match_arrays(self) -> tuple[tuple[NDArray[np.float32], ...], NDArray[np.float64], NDArray[np.float64]]:
+        """Every level's probability layer, origins (L, 2) and resolutions (L,), finest first: the arguments of
+        :func:`~.lookup.gauss_newton_pyramid`, kept until the next integration."""
+        if self._arrays is None:
+            self._arrays = (tuple(g.prob for g in self.levels),
+                            np.array([(g.origin_x, g.origin_y) for g in self.levels]),
+                            np.array([g.resolution for g in self.levels]))
+        return self._arrays
+
     def integrate(self, sensor_xy: tuple[float, float], ends: NDArray[np.float64], hit: NDArray[np.bool_],
                   model: UpdateModel, weights: NDArray[np.float32] | None = None) -> None:
+        if ends.shape[0] == 0:
+            return
+        box = rays_box(float(sensor_xy[0]), float(sensor_xy[1]), ends)
+        self._arrays = None  # a level that grows re-allocates its layers
         for g in self.levels:
-            g.integrate(sensor_xy, ends, hit, model, weights)
+            g.integrate(sensor_xy, ends, hit, model, weights, box)

@@ -18,6 +18,11 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+# Multiply-adds may be fused (LLVM's ``contract``, nothing else of fast-math: no reassociation, NaN and
+# infinity kept): about a sixth off the Gauss-Newton pass. The result is the same on every run of a machine;
+# a CPU without FMA (x86 before 2013) rounds a few last bits differently.
+_FMA = {"contract"}
+
 
 @njit(cache=True, inline="always")
 def _p(prob: NDArray[np.float32], r: int, c: int) -> float:
@@ -63,7 +68,7 @@ def bilinear_prob(prob: NDArray[np.float32], origin_x: float, origin_y: float, r
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FMA)
 def _cost(prob: NDArray[np.float32], ox: float, oy: float, inv: float, points: NDArray[np.float64],
           weights: NDArray[np.float64], x: float, y: float, th: float) -> float:
     c = math.cos(th)
@@ -79,25 +84,106 @@ def _cost(prob: NDArray[np.float32], ox: float, oy: float, inv: float, points: N
     return total
 
 
-@njit(cache=True, inline="always")
-def _solve3(A: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    # symmetric 3x3 solve by the adjugate; NaN when singular
-    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
-    c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
-    c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
-    det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
-    out = np.empty(3)
-    if not (abs(det) > 1e-12):
-        out[:] = np.nan
-        return out
-    c11 = A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]
-    c12 = A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1]
-    c22 = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-    inv = 1.0 / det
-    out[0] = (c00 * b[0] + c01 * b[1] + c02 * b[2]) * inv
-    out[1] = (c01 * b[0] + c11 * b[1] + c12 * b[2]) * inv
-    out[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) * inv
-    return out
+@njit(cache=True, fastmath=_FMA)
+def _gn_level(prob: NDArray[np.float32], origin_x: float, origin_y: float, resolution: float,
+              points: NDArray[np.float64], weights: NDArray[np.float64], x: float, y: float, t: float,
+              iterations: int, max_angle_step: float, backtrack: bool, max_step: float, hess: NDArray[np.float64]
+              ) -> tuple[float, float, float]:
+    # Gauss-Newton on one level, in scalars (no array per iteration); leaves the last H in ``hess`` (6,):
+    # h00, h01, h02, h11, h12, h22
+    inv = 1.0 / resolution
+    weighted = weights.shape[0] == points.shape[0]
+    n = points.shape[0]
+    for _ in range(iterations):
+        c = math.cos(t)
+        s = math.sin(t)
+        h00 = 0.0
+        h01 = 0.0
+        h02 = 0.0
+        h11 = 0.0
+        h12 = 0.0
+        h22 = 0.0
+        g0 = 0.0
+        g1 = 0.0
+        g2 = 0.0
+        cost = 0.0
+        for i in range(n):
+            px = points[i, 0]
+            py = points[i, 1]
+            m, gx, gy = _sample(prob, origin_x, origin_y, inv, x + c * px - s * py, y + s * px + c * py)
+            r = 1.0 - m
+            j2 = gx * (-s * px - c * py) + gy * (c * px - s * py)
+            if weighted:
+                w = weights[i]
+                cost += w * r * r
+                g0 += w * gx * r
+                g1 += w * gy * r
+                g2 += w * j2 * r
+                h00 += w * gx * gx
+                h01 += w * gx * gy
+                h02 += w * gx * j2
+                h11 += w * gy * gy
+                h12 += w * gy * j2
+                h22 += w * j2 * j2
+                continue
+            cost += r * r
+            g0 += gx * r
+            g1 += gy * r
+            g2 += j2 * r
+            h00 += gx * gx
+            h01 += gx * gy
+            h02 += gx * j2
+            h11 += gy * gy
+            h12 += gy * j2
+            h22 += j2 * j2
+        hess[0] = h00
+        hess[1] = h01
+        hess[2] = h02
+        hess[3] = h11
+        hess[4] = h12
+        hess[5] = h22
+        if h00 <= 0.0 or h11 <= 0.0 or h22 <= 0.0:
+            break
+        # the symmetric 3x3 solve H d = g by the adjugate
+        c00 = h11 * h22 - h12 * h12
+        c01 = h12 * h02 - h01 * h22
+        c02 = h01 * h12 - h11 * h02
+        det = h00 * c00 + h01 * c01 + h02 * c02
+        if not (abs(det) > 1e-12):
+            break
+        c11 = h00 * h22 - h02 * h02
+        c12 = h01 * h02 - h00 * h12
+        c22 = h00 * h11 - h01 * h01
+        di = 1.0 / det
+        d0 = (c00 * g0 + c01 * g1 + c02 * g2) * di
+        d1 = (c01 * g0 + c11 * g1 + c12 * g2) * di
+        d2 = (c02 * g0 + c12 * g1 + c22 * g2) * di
+        if not (math.isfinite(d0) and math.isfinite(d1) and math.isfinite(d2)):
+            break
+        norm = math.hypot(d0, d1)
+        if norm > max_step:  # beyond one cell the bilinear linearisation says nothing
+            d0 *= max_step / norm
+            d1 *= max_step / norm
+        if d2 > max_angle_step:
+            d2 = max_angle_step
+        elif d2 < -max_angle_step:
+            d2 = -max_angle_step
+        accepted = not backtrack
+        for _half in range(6 if backtrack else 0):
+            if _cost(prob, origin_x, origin_y, inv, points, weights, x + d0, y + d1, t + d2) < cost:
+                accepted = True
+                break
+            d0 *= 0.5
+            d1 *= 0.5
+            d2 *= 0.5
+        if not accepted:
+            break
+        x += d0
+        y += d1
+        t += d2
+        if abs(d0) < 1e-6 and abs(d1) < 1e-6 and abs(d2) < 1e-7:
+            break
+    return x, y, math.atan2(math.sin(t), math.cos(t))
 
 
 @njit(cache=True)
@@ -117,89 +203,35 @@ def gauss_newton_match(prob: NDArray[np.float32], origin_x: float, origin_y: flo
     stops if none does: an addition to the paper's plain Gauss-Newton, which on the piecewise-bilinear
     map can overshoot and oscillate around the optimum.
     """
-    inv = 1.0 / resolution
-    xi = pose.copy()
-    H = np.zeros((3, 3))
-    weighted = weights.shape[0] == points.shape[0]
-    for _ in range(iterations):
-        c = math.cos(xi[2])
-        s = math.sin(xi[2])
-        H[:, :] = 0.0
-        g = np.zeros(3)
-        cost = 0.0
-        for i in range(points.shape[0]):
-            px = points[i, 0]
-            py = points[i, 1]
-            wx = xi[0] + c * px - s * py
-            wy = xi[1] + s * px + c * py
-            m, gx, gy = _sample(prob, origin_x, origin_y, inv, wx, wy)
-            r = 1.0 - m
-            j2 = gx * (-s * px - c * py) + gy * (c * px - s * py)
-            if weighted:
-                w = weights[i]
-                cost += w * r * r
-                g[0] += w * gx * r
-                g[1] += w * gy * r
-                g[2] += w * j2 * r
-                H[0, 0] += w * gx * gx
-                H[0, 1] += w * gx * gy
-                H[0, 2] += w * gx * j2
-                H[1, 1] += w * gy * gy
-                H[1, 2] += w * gy * j2
-                H[2, 2] += w * j2 * j2
-                continue
-            cost += r * r
-            g[0] += gx * r
-            g[1] += gy * r
-            g[2] += j2 * r
-            H[0, 0] += gx * gx
-            H[0, 1] += gx * gy
-            H[0, 2] += gx * j2
-            H[1, 1] += gy * gy
-            H[1, 2] += gy * j2
-            H[2, 2] += j2 * j2
-        H[1, 0] = H[0, 1]
-        H[2, 0] = H[0, 2]
-        H[2, 1] = H[1, 2]
-        if H[0, 0] <= 0.0 or H[1, 1] <= 0.0 or H[2, 2] <= 0.0:
-            break
-        d = _solve3(H, g)
-        if not (np.isfinite(d[0]) and np.isfinite(d[1]) and np.isfinite(d[2])):
-            break
-        norm = math.hypot(d[0], d[1])
-        if norm > max_step:  # beyond one cell the bilinear linearisation says nothing
-            d[0] *= max_step / norm
-            d[1] *= max_step / norm
-        if d[2] > max_angle_step:
-            d[2] = max_angle_step
-        elif d[2] < -max_angle_step:
-            d[2] = -max_angle_step
-        accepted = not backtrack
-        for _half in range(6 if backtrack else 0):
-            if _cost(prob, origin_x, origin_y, inv, points, weights, xi[0] + d[0], xi[1] + d[1], xi[2] + d[2]) < cost:
-                accepted = True
-                break
-            d *= 0.5
-        if not accepted:
-            break
-        xi += d
-        if abs(d[0]) < 1e-6 and abs(d[1]) < 1e-6 and abs(d[2]) < 1e-7:
-            break
-    xi[2] = math.atan2(math.sin(xi[2]), math.cos(xi[2]))
+    hess = np.zeros(6)
+    x, y, t = _gn_level(prob, origin_x, origin_y, resolution, points, weights, pose[0], pose[1], pose[2],
+                        iterations, max_angle_step, backtrack, max_step, hess)
+    xi = np.empty(3)
+    xi[0] = x
+    xi[1] = y
+    xi[2] = t
+    H = np.empty((3, 3))
+    H[0, 0] = hess[0]
+    H[0, 1] = H[1, 0] = hess[1]
+    H[0, 2] = H[2, 0] = hess[2]
+    H[1, 1] = hess[3]
+    H[1, 2] = H[2, 1] = hess[4]
+    H[2, 2] = hess[5]
     return xi, H
 
 
 @njit(cache=True)
 def gauss_newton_pyramid(probs: tuple[NDArray[np.float32], ...], origins: NDArray[np.float64],
                          resolutions: NDArray[np.float64], points: NDArray[np.float64], weights: NDArray[np.float64],
-                         pose: NDArray[np.float64], iterations_coarse: int, iterations_fine: int,
-                         max_angle_step: float, backtrack: bool) -> NDArray[np.float64]:
+                         x: float, y: float, t: float, iterations_coarse: int, iterations_fine: int,
+                         max_angle_step: float, backtrack: bool) -> tuple[float, float, float]:
     """:func:`gauss_newton_match` coarse to fine over a map pyramid in one call (hector_mapping's
     ``matchData`` over its levels): level k (0 finest) reads ``probs[k]`` at ``origins[k]`` and
-    ``resolutions[k]``, starts from the coarser level's pose, and clamps each step to one of its cells."""
-    xi = pose.copy()
+    ``resolutions[k]``, starts from the coarser level's pose, and clamps each step to one of its cells.
+    Starts from the pose (x, y, t) and returns the refined one."""
+    hess = np.zeros(6)
     for k in range(len(probs) - 1, -1, -1):
-        xi, _ = gauss_newton_match(probs[k], origins[k, 0], origins[k, 1], resolutions[k], points, weights, xi,
-                                   iterations_fine if k == 0 else iterations_coarse, max_angle_step, backtrack,
-                                   resolutions[k])
-    return xi
+        x, y, t = _gn_level(probs[k], origins[k, 0], origins[k, 1], resolutions[k], points, weights, x, y, t,
+                            iterations_fine if k == 0 else iterations_coarse, max_angle_step, backtrack,
+                            resolutions[k], hess)
+    return x, y, t

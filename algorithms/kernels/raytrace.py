@@ -35,11 +35,15 @@ def _minor(m0: int, dm: int, big: int, k: int) -> int:
     return m0 + q
 
 
+_ONE = np.float32(1.0)
+
+
 @njit(cache=True, inline="always")
 def _set(lo: NDArray[np.float32], prob: NDArray[np.float32], r: int, c: int, v: float) -> None:
-    lo[r, c] = v
+    f = np.float32(v)
+    lo[r, c] = f
     if prob.shape[0] > 0:  # an empty layer means "no probability layer kept"
-        prob[r, c] = 1.0 - 1.0 / (1.0 + math.exp(v))
+        prob[r, c] = _ONE - _ONE / (_ONE + math.exp(f))
 
 
 @njit(cache=True)
