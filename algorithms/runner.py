@@ -14,10 +14,11 @@ the measurements).
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -184,7 +185,7 @@ def run_mapper(log: Log, mapper: Stage, seed: int = 0, filters: Sequence[Stage] 
     clock = time.thread_time_ns
     t0 = time.perf_counter()
     first_ns: int | None = None
-    for frame in log:
+    for frame in _read_ahead(log, READ_AHEAD):
         if realtime:
             first_ns = frame.stamp_ns if first_ns is None else first_ns
             due = t0 + (frame.stamp_ns - first_ns) * 1e-9
@@ -220,6 +221,18 @@ def run_mapper(log: Log, mapper: Stage, seed: int = 0, filters: Sequence[Stage] 
     layer = LayerTrace(f_cpu[:k], density[:k], sources[:k], beams[:k], weight[:k]) if filters else None
     return RunResult(out, mapper, tuple(filters), seed, stamps[:k], cpu[:k], finish_s, filter_ns * 1e-9, wall,
                      warmup_s, peak_rss_mb(), log.duration_s, layer=layer, baseline_rss_mb=baseline_rss)
+
+
+READ_AHEAD = 64  # frames decoded before they are mapped, so decoding does not evict the mapper's caches per scan
+
+
+def _read_ahead(log: Log, n: int) -> Iterator[Frame]:
+    """The log's frames, decoded ``n`` at a time: a mapper's per-scan CPU is measured between decodes,
+    and a decode between every two scans (a bag read, numpy and Python objects) costs a scan-matching
+    mapper its warm caches, which is the reader's cost rather than the mapper's."""
+    it = iter(log)
+    while chunk := list(itertools.islice(it, n)):
+        yield from chunk
 
 
 def _guard(stage: Stage, what: str, call: Callable[[], Any]) -> Any:

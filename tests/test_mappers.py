@@ -302,3 +302,20 @@ def test_peak_memory_is_the_workers_high_water_and_the_mappers_share_is_what_it_
     spiky = run_mapper(log, Stage("spiky", Spiky, base_params(Spiky, None, "spiky")), 0).summary()
     assert spiky["mapper_rss_mb"] >= 300, spiky
     assert spiky["peak_rss_mb"] >= spiky["mapper_rss_mb"]
+
+
+@pytest.mark.parametrize("ahead", [1, 6])
+def test_read_ahead_hands_every_frame_over_in_order(arena, monkeypatch, ahead) -> None:
+    """Frames are decoded in chunks before they are mapped (runner.READ_AHEAD); any chunk size, one that
+    does not divide the log included, gives the mapper every frame in order and the same map."""
+    from smokenav.algorithms import runner
+
+    _, log = arena
+    params = HectorMapper.Params()
+    default = run(log, HectorMapper, params)
+    monkeypatch.setattr(runner, "READ_AHEAD", ahead)
+    res = run(log, HectorMapper, params)
+    assert len(log) % 6 != 0 and res.scans == len(log)
+    assert np.array_equal(res.scan_stamps_ns, np.array([f.stamp_ns for f in log]))
+    assert np.array_equal(res.output.trajectory.poses, default.output.trajectory.poses)
+    assert np.array_equal(res.output.grid.prob, default.output.grid.prob, equal_nan=True)
