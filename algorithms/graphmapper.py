@@ -165,6 +165,7 @@ class GraphMapper:
         self.online: list[tuple[int, float, float, float]] = []
         self.without_odometry = 0
         self.since_known = True  # every frame since the last node had odometry
+        self.backend_runs: list[tuple[int, int, float]] = []  # scan index, nodes, CPU s of each back-end run
 
     def make_backend(self, params: Any) -> GraphBackend:
         raise NotImplementedError
@@ -199,7 +200,10 @@ class GraphMapper:
                     self._record(frame.stamp_ns)
                     return est
                 guess = est.as_array()
+        runs = len(self.front.backend_runs)
         pose = self.front.add_scan(guess, b.hits, self.since.as_array() if self.since_known and last >= 0 else None)
+        for nodes, ns in self.front.backend_runs[runs:]:  # the back end ran for this scan
+            self.backend_runs.append((len(self.online), nodes, ns * 1e-9))
         self.scans.append(b)
         self.poses.key(frame.stamp_ns, len(self.scans) - 1)
         self.since = Pose2D()
@@ -229,7 +233,7 @@ class GraphMapper:
         g = self.front.graph
         if len(g) == 0:
             raise MapperError(f"{self.name}: no scan had {self.p.min_points} or more usable points; no node was made")
-        grid = GridMap(self.p.resolution, (float(g.poses[0, 0]), float(g.poses[0, 1])))
+        grid = GridMap(self.p.resolution, (float(g.poses[0, 0]), float(g.poses[0, 1])), probability_layer=False)
         model = UpdateModel(self.p.update_factor_free, self.p.update_factor_occupied)
         for k, b in enumerate(self.scans):
             sensor_xy, ends, hit = b.in_map(Pose2D.from_array(g.poses[k]))
@@ -240,7 +244,10 @@ class GraphMapper:
                 "loop_attempts": self.front.loop_attempts, "loops_refused": self.front.gate.refused,
                 "near_links": self.front.near_links, "degenerate_scans": self.front.degenerate_scans,
                 "optimizations": self.front.optimizations, "backend": self.front.backend.name,
-                "scans_without_odometry": self.without_odometry}
+                "scans_without_odometry": self.without_odometry,
+                # measured here, inside process() (whose CPU the runner measures), for the growth figures
+                "backend_cpu_s": sum(r[2] for r in self.backend_runs),
+                "backend_runs": [list(r) for r in self.backend_runs]}
         noise = self.front.gate.noise()
         if noise is not None:  # what the front end learned of the odometry (loop gate, weak-axis fusion)
             info["odometry_noise"] = {"sigma_t_per_unit": math.sqrt(noise.var_t), "sigma_r_per_unit": math.sqrt(noise.var_r),

@@ -19,6 +19,7 @@ there. Node poses are base_link poses; the matcher rotates scans about base_link
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -227,6 +228,7 @@ class GraphFrontEnd:
         self.gate = LoopGate(settings.loop_gate_chi2)
         self.near_links = 0
         self.optimizations = 0
+        self.backend_runs: list[tuple[int, int]] = []  # per back-end run: nodes, CPU ns (graph build, solve, update)
         self.degenerate_scans = 0  # scans whose position along their weak axis was the odometry's
         self._fill: PreparedGrid | None = None
         self._fill_key: tuple[int, int] | None = None
@@ -556,7 +558,9 @@ class GraphFrontEnd:
         """Run the back end over the whole graph and move every node."""
         if len(self.graph) < 2 or not self.graph.edge_i:
             return
+        t0 = time.thread_time_ns()
         self.graph.set_poses(self.backend.solve(self.graph.pose_graph()))
+        self.backend_runs.append((len(self.graph), time.thread_time_ns() - t0))
         self.optimizations += 1
 
 

@@ -98,6 +98,12 @@ def test_mapper_on_real_logs(benchmark, dataset, key) -> None:
         res = benchmark.pedantic(run_mapper, args=(log, _stage(key)), rounds=1, iterations=1)
     benchmark.extra_info.update(cpu_ms_per_scan=res.summary()["cpu_ms_per_scan_mean"], cpu_s=res.cpu_s,
                                 scans=res.scans)
+    # CPU per scan along the log (smokenav.metrics.growth): last quarter over first, trend, the back end's share
+    from smokenav.metrics.growth import cpu_growth
+
+    g = cpu_growth(res.scan_cpu_ns, res.output.info.get("backend_runs", []))
+    benchmark.extra_info.update(cpu_growth_ratio=g.ratio, cpu_growth_trend=g.trend, backend_share=g.backend_share,
+                                backend_exponent=g.backend_exponent)
     if r.relations is not None and r.relations.exists():
         from smokenav.datasets.relations import read_relations
         from smokenav.metrics.relations import relations_error

@@ -2,6 +2,7 @@
 
 * map over ground truth: the aligned map as an occupancy image with the ground truth's walls over it;
 * CPU load over log time, one line per mapper (the study's Fig. 4.9);
+* CPU per scan against scan index on the long logs, with a graph mapper's back-end solves;
 * trajectories: the estimate (aligned) over the reference.
 """
 
@@ -98,6 +99,24 @@ def cpu_load_over_time(series: dict[str, pd.DataFrame], dataset: str, path: Path
     ax.set_ylabel("CPU load (% of one core)")
     ax.set_title(f"CPU load at real-time playback: {dataset}", fontsize=9)
     ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def cpu_per_scan_along_log(per: dict[str, tuple[tuple[np.ndarray, np.ndarray], list[list[float]]]], dataset: str,
+                           path: Path) -> Path:
+    """Mean CPU per scan in bins of the scan index, one line per mapper; a graph mapper's back-end runs
+    as crosses (the CPU of each solve) in the mapper's colour."""
+    fig, ax = plt.subplots(figsize=(6.5, 3.4))
+    for mapper, ((x, y), runs) in sorted(per.items()):
+        (line,) = ax.plot(x, y, lw=1.0, label=mapper)
+        b = np.asarray(runs, dtype=np.float64).reshape(-1, 3)
+        if len(b):
+            ax.plot(b[:, 0], b[:, 2] * 1e3, "x", color=line.get_color(), ms=5, label=f"{mapper}: back-end solve")
+    ax.set_yscale("log")
+    ax.set_xlabel("scan index")
+    ax.set_ylabel("CPU (ms): per scan, binned; per solve")
+    ax.set_title(f"CPU per scan along the log: {dataset}", fontsize=9)
+    ax.legend(fontsize=6, ncol=2)
     return _save(fig, path)
 
 

@@ -241,6 +241,7 @@ def write_report(results: Path, out: Path) -> Path:
         thr.index = [f"{a} / {b}" for a, b in thr.index]
         thr.index.name = "dataset / mapper"
         r.table("throughput", thr, "throughput and memory: CPU ms per scan, real-time factor, peak RSS (MB)")
+    _growth_section(r, ok, results, out / "figures")
 
     # --- figures --------------------------------------------------------------
     fig_dir = out / "figures"
@@ -447,6 +448,47 @@ def _halves_section(r: _Report, results: Path) -> None:
     df = pd.DataFrame(rows)
     df.index = range(1, len(df) + 1)
     r.table("diagnosis_halves", df, "out-of-sample gap closed on the second half")
+
+
+GROWTH_MIN_SCANS = 1500  # long enough for a trend (the real logs; the study's simulated trials have 805 scans)
+
+
+def _growth_section(r: _Report, ok: pd.DataFrame, results: Path, fig_dir: Path) -> None:
+    """CPU per scan against scan index on the long logs, and each run's growth figures
+    (:mod:`smokenav.metrics.growth`); a graph mapper's back-end runs are marked."""
+    from smokenav.metrics.growth import binned_cpu, cpu_growth
+
+    rows: dict[str, dict[str, Any]] = {}
+    curves: dict[str, dict[str, Any]] = {}
+    first = ok.sort_values("seed", kind="stable") if "seed" in ok else ok
+    for _, row in first.iterrows():
+        d = results / "runs" / str(row["key"])
+        if not (d / "timing.csv").exists():
+            continue
+        cpu_ns = np.rint(pd.read_csv(d / "timing.csv")["cpu_us"].to_numpy() * 1000).astype(np.int64)
+        if len(cpu_ns) < GROWTH_MIN_SCANS:
+            continue
+        info = json.loads((d / "run.json").read_text()).get("info", {}) if (d / "run.json").exists() else {}
+        runs = info.get("backend_runs", []) if isinstance(info, dict) else []
+        g = cpu_growth(cpu_ns, runs)
+        ds, mapper = str(row["dataset"]), str(row["mapper"])
+        rows[f"{ds} / {mapper} / seed {row.get('seed', 0)}"] = g.as_dict()
+        curves.setdefault(ds, {}).setdefault(mapper, (binned_cpu(cpu_ns), runs))
+    if not rows:
+        return
+    r.heading("CPU per scan along the log")
+    r.para("Whether a mapper's cost per scan stays flat as the log grows. ratio: mean CPU per scan over the last "
+           "quarter of the scans divided by the first quarter's. trend: the Theil-Sen slope of 50 bin means against "
+           "the scan index, times the number of scans, over the mean (0 flat, 1: the last scans cost one mean more "
+           "than the first). A graph mapper's back end (the pose-graph solve after a loop closure) is timed inside "
+           "its process() calls: backend_share is its part of all mapping CPU, backend_exponent the log-log slope of "
+           "each solve's CPU against the graph's nodes (1: linear). The rate of map updates and loop closures "
+           "follows the route, so a ratio is the route's as much as the mapper's.")
+    r.table("cpu_growth", pd.DataFrame(rows).T, "CPU per scan along the log (runs of at least "
+            f"{GROWTH_MIN_SCANS} scans)")
+    for i, (ds, per) in enumerate(curves.items()):
+        r.figure(figures.cpu_per_scan_along_log(per, ds, fig_dir / f"growth_{i:03d}.png"),
+                 f"CPU per scan against scan index: {ds}")
 
 
 def _study_section(r: _Report, ok: pd.DataFrame, cpu: pd.DataFrame | None) -> None:
