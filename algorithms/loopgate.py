@@ -86,9 +86,13 @@ class LoopGate:
         self.z: list[NDArray[np.float64]] = [np.zeros(3)]  # per node k: scan-matched increment k-1 -> k
         self.cov: list[NDArray[np.float64]] = [np.zeros((3, 3))]  # its covariance, in node k-1's frame
         self.odo: list[NDArray[np.float64] | None] = [None]  # the odometric increment (None: not known)
-        self._rows_r: list[NDArray[np.float64]] = []  # per edge with odometry: residual odometry -> match
-        self._rows_m: list[float] = []  # its motion units
-        self._rows_v: list[NDArray[np.float64]] = []  # the match's variance per component
+        # per edge with odometry, in buffers that double when full (noise() reads them whole at every node, so
+        # rebuilding arrays from lists there made each node cost O(N) conversions): the residual odometry ->
+        # match, its motion units, the match's variance per component
+        self._rows = 0
+        self._rows_r = np.zeros((64, 3))
+        self._rows_m = np.zeros(64)
+        self._rows_v = np.zeros((64, 3))
         self._noise: OdometryNoise | None = None
         self._noise_at = -1
         self.refused = 0
@@ -106,10 +110,16 @@ class LoopGate:
         if weak is not None:
             axis, var = weak
             extra[:2] = min(var, MAX_WEAK_VAR) * axis * axis
-        if odo is not None:  # the residual row the noise is learned from, kept as it comes (noise() is O(N))
-            self._rows_r.append(se2_between(odo, z))
-            self._rows_m.append(motion_units(odo))
-            self._rows_v.append(np.diag(self.cov[-1]) + extra)
+        if odo is not None:  # the residual row the noise is learned from
+            if self._rows == self._rows_m.shape[0]:
+                self._rows_r = np.concatenate((self._rows_r, np.zeros_like(self._rows_r)))
+                self._rows_m = np.concatenate((self._rows_m, np.zeros_like(self._rows_m)))
+                self._rows_v = np.concatenate((self._rows_v, np.zeros_like(self._rows_v)))
+            i = self._rows
+            self._rows_r[i] = se2_between(odo, z)
+            self._rows_m[i] = motion_units(odo)
+            self._rows_v[i] = np.diag(self.cov[-1]) + extra
+            self._rows += 1
 
     def noise(self) -> OdometryNoise | None:
         """The odometry's error model from every sequential edge so far (None: too few with odometry).
@@ -124,12 +134,12 @@ class LoopGate:
         if self._noise_at == n:
             return self._noise
         self._noise_at = n
-        if len(self._rows_m) < MIN_SAMPLES:
+        if self._rows < MIN_SAMPLES:
             self._noise = None
             return None
-        r = np.array(self._rows_r)
-        m = np.array(self._rows_m)
-        v = np.array(self._rows_v)
+        r = self._rows_r[:self._rows]
+        m = self._rows_m[:self._rows]
+        v = self._rows_v[:self._rows]
         w = 1.0 / np.maximum(v, MIN_MATCH_VAR)  # (N, 3) precision per component
         inf = v[:, :2] <= MAX_INFORMATIVE_VAR_T  # (N, 2) position components the match resolves
         if inf.sum() < MIN_SAMPLES:
@@ -145,7 +155,7 @@ class LoopGate:
         var_t = weighted_median(np.concatenate((e[inf[:, 0], 0] ** 2 / m[inf[:, 0]], e[inf[:, 1], 1] ** 2 / m[inf[:, 1]])),
                                 np.concatenate((w[inf[:, 0], 0], w[inf[:, 1], 1]))) / CHI2_TO_MEDIAN
         var_r = weighted_median(e[:, 2] ** 2 / m, w[:, 2]) / CHI2_TO_MEDIAN
-        self._noise = OdometryNoise(max(var_t, MIN_VAR_T), max(var_r, MIN_VAR_R), bias, len(self._rows_m))
+        self._noise = OdometryNoise(max(var_t, MIN_VAR_T), max(var_r, MIN_VAR_R), bias, self._rows)
         return self._noise
 
     def witnesses(self, c: int, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
