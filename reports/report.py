@@ -463,8 +463,8 @@ def _growth_section(r: _Report, ok: pd.DataFrame, results: Path, fig_dir: Path) 
     first = ok.sort_values("seed", kind="stable") if "seed" in ok else ok
     for _, row in first.iterrows():
         d = results / "runs" / str(row["key"])
-        if not (d / "timing.csv").exists():
-            continue
+        if not (d / "timing.csv").exists() or str(row.get("log", "")).startswith("sim:"):
+            continue  # recorded logs only: a generated suite has hundreds of runs, and its routes are short
         cpu_ns = np.rint(pd.read_csv(d / "timing.csv")["cpu_us"].to_numpy() * 1000).astype(np.int64)
         if len(cpu_ns) < GROWTH_MIN_SCANS:
             continue
@@ -484,7 +484,7 @@ def _growth_section(r: _Report, ok: pd.DataFrame, results: Path, fig_dir: Path) 
            "its process() calls: backend_share is its part of all mapping CPU, backend_exponent the log-log slope of "
            "each solve's CPU against the graph's nodes (1: linear). The rate of map updates and loop closures "
            "follows the route, so a ratio is the route's as much as the mapper's.")
-    r.table("cpu_growth", pd.DataFrame(rows).T, "CPU per scan along the log (runs of at least "
+    r.table("cpu_growth", pd.DataFrame(rows).T, "CPU per scan along the log (recorded logs of at least "
             f"{GROWTH_MIN_SCANS} scans)")
     for i, (ds, per) in enumerate(curves.items()):
         r.figure(figures.cpu_per_scan_along_log(per, ds, fig_dir / f"growth_{i:03d}.png"),
