@@ -9,6 +9,7 @@ import math
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hyp import examples
 
 from smokenav.algorithms.beams import BeamProjector
 from smokenav.algorithms.poses import KeyedTracker, OdometryDelta
@@ -22,7 +23,7 @@ _pose = st.builds(Pose2D, st.floats(-50, 50), st.floats(-50, 50), st.floats(-mat
 @given(ranges=st.lists(_range, min_size=1, max_size=60), mount=_pose, pose=_pose,
        lo=st.floats(0.0, 1.0), hi=st.floats(1.0, 30.0), clear=st.sampled_from([0.0, 5.0, 100.0]),
        with_confidence=st.booleans())
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 def test_projection_and_map_frame_match_per_beam_references(ranges, mount, pose, lo, hi, clear,
                                                             with_confidence) -> None:
     g = ScanGeometry(len(ranges), -1.2, 0.04, 0.05, 25.0)
@@ -68,7 +69,7 @@ def test_projection_follows_a_change_of_scan_geometry() -> None:
 
 @given(odometry=st.lists(st.one_of(st.none(), _pose), min_size=1, max_size=30),
        matched=st.lists(st.booleans(), min_size=30, max_size=30), use_odometry=st.booleans())
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 def test_tracker_predicts_and_skips_as_the_eager_odometry_increment(odometry, matched, use_odometry) -> None:
     t = KeyedTracker(use_odometry)
     ref = OdometryDelta()

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hyp import examples
 from smokenav.algorithms.graphslam import ScanView
 from smokenav.algorithms.kernels.coverage import seen_points
 from smokenav.algorithms.kernels.surfaces import join_surfaces
@@ -72,7 +73,7 @@ def test_a_full_circle_reference_sees_across_plus_minus_pi() -> None:
     assert not _seen(np.array([[-1.5, 0.0]]), [(np.zeros(3), hits[fov])]).any()
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(theta=st.floats(-math.pi, math.pi), tx=st.floats(-5, 5), ty=st.floats(-5, 5))
 def test_seen_is_invariant_to_moving_reference_and_points_together(theta: float, tx: float, ty: float) -> None:
     hits = _wall_scan(np.radians(np.arange(10.0, 170.5, 0.5)))

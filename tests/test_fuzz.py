@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from hyp import examples
 from synth import T0, write_synth_bag
 
 from smokenav.core.errors import SmokenavError
@@ -40,7 +41,7 @@ mutations = st.lists(st.tuples(st.integers(0, 10**7), st.integers(0, 255)), min_
 
 
 @pytest.mark.parametrize("compression", ["none", "bz2"])
-@settings(max_examples=int(__import__("os").environ.get("FUZZ_EXAMPLES", "60")), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=examples(int(__import__("os").environ.get("FUZZ_EXAMPLES", "60"))), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(muts=mutations, cut=st.one_of(st.none(), st.integers(0, 10**7)))
 def test_mutated_bags_fail_cleanly(tmp_path, compression, muts, cut) -> None:
     data = bytearray(_seed_bag(tmp_path, compression))
@@ -56,7 +57,7 @@ def test_mutated_bags_fail_cleanly(tmp_path, compression, muts, cut) -> None:
 floats = st.floats(allow_nan=True, allow_infinity=True, width=32)
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=examples(40), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     ranges=st.lists(floats, min_size=0, max_size=20),
     amin=floats, amax=floats, inc=floats, rmin=floats, rmax=floats, ti=floats, st_=floats,

@@ -10,6 +10,7 @@ import pytest
 from smokenav.algorithms.gmapping import PRESETS, GmappingMapper, GmappingParams, _motion_sigmas
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hyp import examples
 
 from smokenav.algorithms.kernels.gmatch import likelihood_and_score, match_particles, optimize
 from smokenav.algorithms.kernels.raytrace import line_cells
@@ -137,7 +138,7 @@ def test_register_scan_visits_the_ray_and_accumulates_the_hit_point() -> None:
     assert np.isnan(occ[30, 0]) and (occ[11:30, 0] == 0.0).all()
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(st.lists(st.tuples(st.integers(0, 63), st.integers(0, 63), st.booleans(), st.integers(1, 3 * UNIT)),
                 min_size=1, max_size=6),
        st.integers(0, 63), st.integers(0, 63))
@@ -248,7 +249,7 @@ def _reference_match(table, pool, ox, oy, res, r, a, pose, sigma, lsigma, kernel
     return score, like, matched
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(st.integers(0, 2**31 - 1), st.sampled_from([0, 1, 2]), st.sampled_from([0.0, 0.05 * math.sqrt(2)]))
 def test_the_scan_score_agrees_with_a_cell_by_cell_reference(seed, kernel, free_delta) -> None:
     """The kernel's score, likelihood and matched count (its one-tile shortcut for the 3 x 3 kernel included)
@@ -298,7 +299,7 @@ def _full_climb(args, start, sigma, lsigma, kernel, free_delta, lstep, astep, it
             return current, best_score
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=examples(25), deadline=None)
 @given(st.floats(-0.12, 0.12), st.floats(-0.12, 0.12), st.floats(-0.08, 0.08), st.sampled_from([0.0, 0.05 * math.sqrt(2)]))
 def test_the_climb_that_skips_the_pose_it_left_ends_where_gmappings_full_climb_does(dx, dy, dt, free_delta) -> None:
     """``optimize`` does not score again the pose its last move left; it must end on the same pose with the same

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hyp import examples
 from scipy import ndimage
 
 from smokenav.algorithms.kernels import (
@@ -41,7 +42,7 @@ def ref_line(r0: int, c0: int, r1: int, c1: int) -> list[tuple[int, int]]:
     return out
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(st.integers(-40, 40), st.integers(-40, 40), st.integers(-40, 40), st.integers(-40, 40))
 def test_line_cells_match_the_rational_reference(r0, c0, r1, c1) -> None:
     got = [tuple(x) for x in line_cells(r0, c0, r1, c1).tolist()]
@@ -275,7 +276,7 @@ def test_a_cold_numba_cache_is_detected(tmp_path, monkeypatch) -> None:
 
 
 @given(seed=st.integers(0, 2**16), weighted=st.booleans())
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 def test_one_gauss_newton_step_solves_the_normal_equations(seed, weighted) -> None:
     """One step is ξ + H⁻¹ Σ w Jᵀ(1 − M) with H = Σ w JᵀJ (Kohlbrecher et al. 2011, eq. 12), J from the
     bilinear interpolant's gradient (``bilinear_prob``), computed here with numpy on a random map."""

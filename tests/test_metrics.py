@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+from hyp import examples
 from smokenav.datasets.relations import Relations
 from smokenav.datasets.sim.worlds import scenario
 from smokenav.metrics.gridpoints import occupied_points
@@ -57,7 +58,7 @@ def transform_error(est: Pose2D, truth: Pose2D, pts: np.ndarray) -> tuple[float,
     return float(np.hypot(d[:, 0], d[:, 1]).max()), abs(math.remainder(est.theta - truth.theta, 2 * math.pi))
 
 
-@settings(max_examples=int(os.environ.get("REGISTRATION_EXAMPLES", "12")), deadline=None,
+@settings(max_examples=examples(int(os.environ.get("REGISTRATION_EXAMPLES", "12"))), deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(theta=st.floats(-math.pi, math.pi), tx=st.floats(-20, 20), ty=st.floats(-20, 20),
        missing=st.sampled_from([0.0, 0.15, 0.3]), spurious=st.sampled_from([0.0, 0.005, 0.02]),
@@ -80,7 +81,7 @@ def test_identical_maps_score_zero() -> None:
     assert s.precision == 1.0 and s.recall == 1.0 and s.coverage == 1.0 and s.converged
 
 
-@settings(max_examples=int(os.environ.get("REGISTRATION_EXAMPLES", "6")), deadline=None)
+@settings(max_examples=examples(int(os.environ.get("REGISTRATION_EXAMPLES", "6"))), deadline=None)
 @given(theta=st.floats(-math.pi, math.pi), tx=st.floats(-15, 15), ty=st.floats(-15, 15))
 def test_score_is_invariant_under_rigid_motion_of_the_map(theta, tx, ty) -> None:
     m = degrade(MAP_004, np.random.default_rng(1), 0.15, 0.005, 0.1)
@@ -237,7 +238,7 @@ def _nearest_cell_knn(m: OccupancyGrid, gt: OccupancyGrid, T: Pose2D) -> float:
     return float(d[gt.occupied()].mean())
 
 
-@settings(max_examples=int(os.environ.get("REGISTRATION_EXAMPLES", "6")), deadline=None,
+@settings(max_examples=examples(int(os.environ.get("REGISTRATION_EXAMPLES", "6"))), deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(world=st.sampled_from(["r32-arena", "mrl-arena"]), res=st.sampled_from([0.05, 0.02]),
        theta=st.floats(-math.pi, math.pi), tx=st.floats(-3, 3), ty=st.floats(-3, 3),
@@ -289,7 +290,7 @@ def _smoke_clouds(grid: OccupancyGrid, rng: np.random.Generator, share: float, r
     return OccupancyGrid(p, grid.resolution, grid.origin)
 
 
-@settings(max_examples=int(os.environ.get("REGISTRATION_EXAMPLES", "8")), deadline=None,
+@settings(max_examples=examples(int(os.environ.get("REGISTRATION_EXAMPLES", "8"))), deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(world=st.sampled_from(["mrl-arena", "r32-arena"]), share=st.sampled_from([0.5, 0.6, 0.7]),
        theta=st.floats(-math.pi, math.pi), tx=st.floats(-3, 3), ty=st.floats(-3, 3),
