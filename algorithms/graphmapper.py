@@ -3,12 +3,13 @@ every scan (nodes, and odometry fill-in between them), and the map rendered from
 
 Parameter names and defaults are slam_karto's (open_karto's Mapper), in SI units; open_karto squares
 three of them internally (distance and angle variance penalties, coarse loop variance), which appear
-here already squared. Five defaults differ, measured on the shared logs and generated worlds (README): beams
+here already squared. Six defaults differ, measured on the shared logs and generated worlds (README): beams
 are used to 20 m (open_karto: 12 m), scans between nodes are matched against the node buffer for their pose
 (``fill_in=match``) instead of composed from odometry, loop closures pass the loop gate (:mod:`.loopgate`),
 the back end down-weights closures the rest of the graph contradicts (``dcs_phi``, Dynamic Covariance Scaling:
 :mod:`.graph.spa`), and where the match's response cannot place the scan along an axis (a featureless
-corridor's) the odometry does (``ambiguity_fusion``). The ``open-karto`` preset restores all five.
+corridor's) the odometry does (``ambiguity_fusion``), as it does along the axis the scan's own surfaces
+constrain least (``weak_axis_fusion``). The ``open-karto`` preset restores all six.
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ class GraphMapperParams:
                                   "what the scan chain and the odometry (its noise learned online) already say "
                                   "of the relative pose (chi^2 with 3 degrees of freedom: 16.27 is its 0.999 "
                                   "quantile; 0: off, as open_karto)", minimum=0.0)
-    weak_axis_fusion: bool = param(False, "along the direction a scan's surfaces constrain least (a corridor's), "
+    weak_axis_fusion: bool = param(True, "along the direction a scan's surfaces constrain least (a corridor's), "
                                    "take the variance-weighted mean of the match's and the odometry's position, "
                                    "the match's variance from its surface normals and the odometry's learned "
                                    "online")

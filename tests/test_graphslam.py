@@ -361,6 +361,6 @@ def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position(opt
         return ate(run_mapper(log, Stage(cls.name, cls, p), 0).output.trajectory, sim.truth).translation_m.rmse
 
     odometry = err(OdometryMapper)
-    default = err(KartoMapper, ambiguity_fusion=False)
+    default = err(KartoMapper, ambiguity_fusion=False, weak_axis_fusion=False)
     fallback = err(KartoMapper, **option)
     assert fallback < 0.25 * odometry and fallback < 0.25 * default, (fallback, odometry, default)
