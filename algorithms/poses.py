@@ -89,8 +89,8 @@ class KeyedTracker:
         self.poses = ScanPoses()
         self._since_key = Pose2D()
         self._last_odom: Pose2D | None = None
-        # the odometry at the previous frame that had some and at this one, when both exist: the increment
-        # is composed only when it is used (every frame with odometry, a skipped one without)
+        # the odometry at the previous frame that had some and at this one, when both exist; the increment
+        # between them is composed only where it is used (each frame with ``use_odometry``, else a skipped one)
         self._pair: tuple[Pose2D, Pose2D] | None = None
 
     def _delta(self) -> Pose2D:
