@@ -177,7 +177,10 @@ class GridMap(GrowingGrid):
         :func:`rays_box` of the scan, when the caller has it already."""
         if ends.shape[0] == 0:
             return 0
-        self.ensure(*(box or rays_box(float(sensor_xy[0]), float(sensor_xy[1]), ends)))
+        if box is None:
+            self.ensure_rays(sensor_xy, ends)
+        else:
+            self.ensure(*box)
         self.scan_id += 1
         return int(update_rays(self.lo, self.prob, self.mark, self.scan_id, self.origin_x, self.origin_y, self.resolution,
                                float(sensor_xy[0]), float(sensor_xy[1]),
