@@ -14,6 +14,7 @@ re-does none. Runs go to ``jobs`` local worker processes, or to a Dask cluster (
 from __future__ import annotations
 
 import json
+import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -182,9 +183,16 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
          "memory_limit_mb": mem, "code_version": code_version(), "runs": [s.as_dict() for s in specs]},
         indent=2, sort_keys=True) + "\n")
 
+    from .prepare import missing_simulations, simulate_missing
+
+    refs_all = [s.dataset.log for s in specs]
+    simulate_missing(refs_all, jobs)  # the missing simulations in parallel children, into the cache
+    left = set(missing_simulations(refs_all))  # one, or what a child could not simulate: here, with its error
     logs: dict[str, PreparedLog] = {}
-    for s in specs:  # sequentially, in this process: simulations are written once, never raced
+    for s in specs:
         if s.dataset.log not in logs:
+            if s.dataset.log in left:
+                print(f"bench: simulating {s.dataset.log}", file=sys.stderr, flush=True)
             logs[s.dataset.log] = prepare_log(s.dataset.log, results, data_root)
 
     rows: dict[int, dict[str, Any]] = {}

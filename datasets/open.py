@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from smokenav.core.log import Log, LogOptions
 from smokenav.core.tracks import SonarRing
@@ -12,6 +14,10 @@ from .bag_reader import open_bag
 from .importers import cached_import, detect_format
 from .registry import DatasetRegistry, cache_dir
 from .topics import TopicConfig
+
+if TYPE_CHECKING:
+    from .sim.effects import Effect
+    from .sim.sensors import RobotSensors
 
 
 def open_log(
@@ -53,12 +59,37 @@ def simulated_log(spec: str, cache: Path) -> Path:
     never serves a stale log. The ground-truth map and trajectory are written beside the bag
     (``*_map.yaml``, ``*_truth.tum``).
     """
-    import hashlib
-    from dataclasses import replace
+    from smokenav.datasets.sim import simulate as sim_mod
 
+    s = _parse_simulated(spec)
+    out = _simulated_path(s, cache)
+    if not _complete(out):
+        _publish(out, lambda target: sim_mod.write_simulation(
+            sim_mod.simulate_trial(s.world, s.trial, s.effects, seed=s.seed, sensors=s.sensors), target))
+    return out
+
+
+def cached_simulation(spec: str, cache: Path) -> Path | None:
+    """The cached bag of a ``sim:`` spec if it is complete, else None (nothing is simulated). Raises
+    :class:`~smokenav.core.errors.UsageError` on a malformed spec, as :func:`simulated_log` does."""
+    out = _simulated_path(_parse_simulated(spec), cache)
+    return out if _complete(out) else None
+
+
+@dataclass(frozen=True, slots=True)
+class _SimulatedSpec:
+    world: str
+    trial: str
+    seed: int
+    laser_name: str
+    effect_specs: tuple[str, ...]
+    effects: tuple[Effect, ...]
+    sensors: RobotSensors
+
+
+def _parse_simulated(spec: str) -> _SimulatedSpec:
     from smokenav.core.errors import UsageError
 
-    from .sim import simulate as sim_mod
     from .sim.effects import parse_effect
     from .sim.sensors import RobotSensors, laser_model
     from .sim.worlds import scenario
@@ -77,18 +108,22 @@ def simulated_log(spec: str, cache: Path) -> Path:
     sensors = RobotSensors()
     if laser_name:
         sensors = replace(sensors, laser=laser_model(laser_name))
-    effects = [parse_effect(e) for e in effect_specs]  # validates before anything is simulated
+    effects = tuple(parse_effect(e) for e in effect_specs)  # validates before anything is simulated
+    return _SimulatedSpec(world, trial, seed, laser_name, tuple(effect_specs), effects, sensors)
+
+
+def _simulated_path(s: _SimulatedSpec, cache: Path) -> Path:
+    import hashlib
+
+    from smokenav.datasets.sim import simulate as sim_mod
+
     src = Path(sim_mod.__file__).parent
     h = hashlib.sha256(b"".join(f.read_bytes() for f in sorted(src.glob("*.py"))))
-    h.update("+".join(effect_specs).encode())
+    h.update("+".join(s.effect_specs).encode())
     code = h.hexdigest()[:12]
-    tag = f"_fx{len(effects)}" if effects else ""
-    lz = f"_{laser_name}" if laser_name else ""
-    out = cache / "sim" / f"{world}_{trial}_s{seed}{lz}{tag}_{code}.bag"
-    if not _complete(out):
-        _publish(out, lambda target: sim_mod.write_simulation(
-            sim_mod.simulate_trial(world, trial, effects, seed=seed, sensors=sensors), target))
-    return out
+    tag = f"_fx{len(s.effects)}" if s.effects else ""
+    lz = f"_{s.laser_name}" if s.laser_name else ""
+    return cache / "sim" / f"{s.world}_{s.trial}_s{s.seed}{lz}{tag}_{code}.bag"
 
 
 def _complete(bag: Path) -> bool:

@@ -630,3 +630,26 @@ def test_a_worker_spawned_as_ctrl_c_lands_is_killed_too(tmp_path, monkeypatch) -
     assert row["status"] == "interrupted"
     assert took < 10.0, took  # not the 30 s timeout
     assert not psutil.pid_exists(spawned[0]) or psutil.Process(spawned[0]).status() == psutil.STATUS_ZOMBIE
+
+
+def test_missing_simulations_are_simulated_in_parallel_children_bit_for_bit(tmp_path, monkeypatch, capsys) -> None:
+    """The bench simulates a suite's missing logs ``jobs`` at a time in child processes; each bag is the one the
+    bench's own process would have written, and a second call finds nothing missing."""
+    from smokenav.bench.prepare import missing_simulations, simulate_missing
+    from smokenav.datasets.open import simulated_log
+
+    refs = ["sim:mrl-arena:1", "sim:mrl-arena:1+range-noise", "sim:mrl-arena:1", "intel"]
+    monkeypatch.setenv("SMOKENAV_CACHE", str(tmp_path / "parallel"))
+    assert missing_simulations(refs) == refs[:2]  # distinct, sim: only
+    assert simulate_missing(refs, jobs=2) == 2
+    err = capsys.readouterr().err
+    assert "simulating 2 logs into the cache, 2 at a time" in err and "[2/2]" in err, err
+    assert missing_simulations(refs) == []
+    parallel = sorted((tmp_path / "parallel" / "sim").glob("*.bag"))
+    assert len(parallel) == 2
+    for ref in refs[:2]:
+        bag = simulated_log(ref, tmp_path / "here")
+        twin = tmp_path / "parallel" / "sim" / bag.name
+        assert twin.read_bytes() == bag.read_bytes(), ref
+        truth = bag.with_name(bag.stem + "_truth.tum")
+        assert twin.with_name(truth.name).read_bytes() == truth.read_bytes(), ref
