@@ -51,6 +51,12 @@ class Progress:
             else:
                 print(f"bench: started {what} ({len(self.running)} running)", file=self.stream, flush=True)
 
+    def stopped(self, what: str) -> None:
+        """A run's worker returned (called from the pool's thread before it takes the next run, so the next
+        run's start never counts this one as still running)."""
+        with self._lock:
+            self.running.pop(what, None)
+
     def update(self, row: dict[str, Any]) -> None:
         with self._lock:
             self.done += 1

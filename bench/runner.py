@@ -282,8 +282,12 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
             pool = ThreadPoolExecutor(max_workers=max(1, jobs))
 
             def started(job: dict[str, Any]) -> dict[str, Any]:
-                bar.start(Progress.label(base_row(RunSpec.from_dict(job["spec"]), job["key"])))
-                return run_isolated(job, timeout, mem)
+                what = Progress.label(base_row(RunSpec.from_dict(job["spec"]), job["key"]))
+                bar.start(what)
+                try:
+                    return run_isolated(job, timeout, mem)
+                finally:
+                    bar.stopped(what)
 
             try:
                 collect({pool.submit(started, job): i for i, job in todo}, as_completed)

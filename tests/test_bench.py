@@ -653,3 +653,15 @@ def test_missing_simulations_are_simulated_in_parallel_children_bit_for_bit(tmp_
         assert twin.read_bytes() == bag.read_bytes(), ref
         truth = bag.with_name(bag.stem + "_truth.tum")
         assert twin.with_name(truth.name).read_bytes() == truth.read_bytes(), ref
+
+
+def test_the_progress_never_counts_more_runs_running_than_jobs(tmp_path, capsys) -> None:
+    """A worker's thread takes the next run as soon as its run returns, before the main thread has counted that
+    run done: the count of runs running must not include it."""
+    suite = load_suite(write(tmp_path, TINY.replace("mappers: [odometry, {name: hector, label: hector-3}]",
+                                                    "mappers: [odometry]").replace("seeds: [0]", "seeds: [0, 1, 2, 3]")))
+    table = run_suite(suite, tmp_path / "res", jobs=1, progress=False)
+    assert list(table["status"]) == ["ok"] * 4
+    err = capsys.readouterr().err
+    counts = [int(line.rsplit("(", 1)[1].split()[0]) for line in err.splitlines() if line.startswith("bench: started")]
+    assert counts == [1, 1, 1, 1], err
