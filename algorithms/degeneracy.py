@@ -29,6 +29,11 @@ NEIGHBOUR_RADIUS = 0.2  # m: the neighbourhood, wide against range noise; farthe
 SPACINGS = 5.0  # or this many beam spacings at the point's range, if wider
 MIN_NEIGHBOURS = 5  # the point and at least four neighbours
 MAX_THICKNESS = 0.2  # a line-like neighbourhood: minor/major spread ratio (σ) at most this
+# the fusion of a match with the odometry along the weak axis (karto, lago, gmapping)
+PRIOR_VAR_T = 0.05**2  # m^2 per unit of motion: the odometry's noise before it is learned (poor wheels: 5 %)
+MATCH_WEIGHT_KEPT = 0.5  # along the weak axis, a match at least as precise as the odometry is kept as it is
+MATCH_VAR_R = 0.01**2  # rad^2: a match's heading variance where a matcher without covariance (gmapping,
+# coreslam) teaches the learner of the odometry's noise (loopgate): all matches count alike there
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,3 +87,24 @@ def weak_axis_variance(d: Degeneracy, floor: float) -> float:
     matcher resolves) over the information there, ``weak_points`` head-on points (Censi 2007, to first order)."""
     sigma = max(d.noise, floor)
     return sigma * sigma / max(d.weak_points, 1e-12)
+
+
+def fusion_weight(var_match: float, var_odometry: float) -> float | None:
+    """The match's weight along the weak axis against the odometry, by their variances; None where the match
+    is at least as precise as ``MATCH_WEIGHT_KEPT`` makes it worth keeping as it is."""
+    w = var_odometry / (var_odometry + var_match)
+    return None if w > MATCH_WEIGHT_KEPT else w
+
+
+def along_axis(pose: NDArray[np.float64], target: NDArray[np.float64], axis: NDArray[np.float64], keep: float
+               ) -> NDArray[np.float64]:
+    """``pose`` (x, y, θ) with only ``keep`` of its lead on ``target`` left along ``axis`` (a unit vector in the
+    pose's own frame); across the axis and in heading, ``pose`` as it is. Zhang, Kaess & Singh (2016) remap a
+    degenerate direction to the prior's solution; here the match keeps the share its information along the
+    axis earns it (:func:`fusion_weight`)."""
+    c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
+    w = np.array([c * axis[0] - s * axis[1], s * axis[0] + c * axis[1]])
+    out = pose.copy()
+    out[:2] = pose[:2] - w * ((1.0 - keep) * float(w @ (pose[:2] - target[:2])))
+    return out
+

@@ -25,16 +25,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smokenav.core.errors import MapperError
-from smokenav.core.geometry import Pose2D, se2_compose, wrap_angles
+from smokenav.core.geometry import Pose2D, se2_between, se2_compose, wrap_angles
 from smokenav.core.grid import OccupancyGrid
 from smokenav.core.log import Frame
 from smokenav.core.trajectory import Trajectory2D
 
 from . import kernels
 from .api import MapperOutput, SensorSetup
+from .degeneracy import MATCH_VAR_R, PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
 from .kernels.gmatch import match_particles, optimize, proposal
 from .kernels.gridmap import crop_box
 from .kernels.sharedgrid import TILE, UNIT, TilePool, occupancy_image, register_scan
+from .loopgate import LoopGate, motion_units
 from .params import param, validate
 from .poses import OdometryDelta, ScanPoses
 
@@ -80,6 +82,10 @@ class GmappingParams:
     clearNoReturns: bool = param(False, "a beam with no return (+inf, REP 117) clears the cells along it up to "
                                  "maxUrange; off, as openslam_gmapping driven by slam_gmapping, which skips every "
                                  "reading beyond maxRange (the scan's range_max less 1 cm)")
+    weakAxisFusion: bool = param(
+        True, "along the direction the scan's surfaces constrain least (a featureless corridor's), each particle's "
+        "match keeps only the share its variance there earns against the odometry's (learned online from the "
+        "updates), the rest going to the particle's odometric pose (not in openslam_gmapping)")
     proposal: Literal["gaussian", "optimum"] = param(
         "optimum", "optimum: take the match and weight by its likelihood (what openslam_gmapping's code, and so "
         "ROS slam_gmapping, does); gaussian: draw from the Gaussian fitted to likelihood x motion prior around the "
@@ -92,10 +98,14 @@ class GmappingParams:
 # mrl-arena trials, ideal and with odometry error, seeds 0-2 (18 runs each), the registration converged on
 # 0/18 at 1 cm (the odometry baseline's 1 cm maps with odometry error do not converge either), 17/18 at
 # 2.5 cm, 15/18 at 5 cm, at a mean ATE of 0.09-0.12 m for all three.
+# ``slam-gmapping`` is ROS slam_gmapping's defaults as they are: without the weak-axis fusion, which is ours.
+# The sonar preset keeps the fusion off too: a ring of 8 sonars has no surfaces to read a weak axis from, and
+# the preset's figures were measured without it.
 PRESETS: dict[str, GmappingParams] = {
     "sonar": GmappingParams(maxUrange=16.0, sigma=0.05, kernelSize=1, iterations=5, linearUpdate=0.5,
                             angularUpdate=0.8, temporalUpdate=3.0, resampleThreshold=0.5, particles=30,
-                            delta=0.025),
+                            delta=0.025, weakAxisFusion=False),
+    "slam-gmapping": GmappingParams(weakAxisFusion=False),
 }
 
 
@@ -160,6 +170,8 @@ class GmappingMapper:
         self.updates = 0
         self.resamplings = 0
         self.tiles_peak = 0  # most tiles in use after an update (the maps' share of the memory)
+        self.odometry_noise = LoopGate(0.0)  # learns the odometry's noise from the updates (weakAxisFusion)
+        self.degenerate_updates = 0
         self.online_stamps: list[int] = []
         self.online: list[tuple[float, float, float]] = []
 
@@ -298,10 +310,15 @@ class GmappingMapper:
         self._ensure_extent(float(lp[:, 0].min()) - reach, float(lp[:, 1].min()) - reach,
                             float(lp[:, 0].max()) + reach, float(lp[:, 1].max()) + reach)
         ox, oy = self.origin
+        estimate = self._best()  # the particle whose match teaches the odometry's noise
+        weak, keep, targets = self._weak_axis(b, acc)
+        axis = weak[0] if weak is not None else np.array([1.0, 0.0])
         if p.proposal == "optimum":  # every particle's match in one kernel call
-            poses, _, likes = match_particles(ps.tables, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount, ps.poses,
-                                              p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep,
-                                              p.iterations, p.minimumScore)
+            poses, _, likes, raw = match_particles(ps.tables, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount,
+                                                   ps.poses, p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep,
+                                                   p.astep, p.iterations, p.minimumScore, targets, float(axis[0]),
+                                                   float(axis[1]), keep)
+            matched = raw[estimate].copy()
             ps.poses = poses
             ps.weight += likes
             ps.weight_sum += likes
@@ -312,6 +329,10 @@ class GmappingMapper:
                 best, score = optimize(t, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount, start,
                                        p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep, p.iterations)
                 centre = best if score > p.minimumScore else start
+                if i == estimate:
+                    matched = centre.copy()
+                if keep < 1.0 and score > p.minimumScore:
+                    centre = along_axis(centre, targets[i], axis, keep)
                 prior_mean = se2_compose(ps.at_update[i], acc)
                 mean, cov, logeta = proposal(t, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount,
                                              centre, prior_mean, prior_sigma, p.sigma, p.lsigma, p.kernelSize,
@@ -325,6 +346,9 @@ class GmappingMapper:
                 ps.poses[i] = new
                 ps.weight[i] += logeta
                 ps.weight_sum[i] += logeta
+        if p.weakAxisFusion:  # the raw match, not the fused one: fused, it would learn its own prediction back
+            self.odometry_noise.add(se2_between(ps.at_update[estimate], matched), np.diag([res * res, res * res,
+                                    MATCH_VAR_R]), acc, weak)
         for i in range(self._P):
             ps.poses[i, 2] = math.atan2(math.sin(ps.poses[i, 2]), math.cos(ps.poses[i, 2]))
         # normalised weights with gmapping's gain, N_eff, adaptive resampling
@@ -354,6 +378,31 @@ class GmappingMapper:
         for i in range(self._P):
             self._register(i, ps.poses[i], b)
         self.tiles_peak = max(self.tiles_peak, pl.capacity - int(pl.top[0]))
+
+    def _weak_axis(self, b: _Beams, acc: NDArray[np.float64]
+                   ) -> tuple[tuple[NDArray[np.float64], float] | None, float, NDArray[np.float64]]:
+        """The scan's weak axis (base frame) and the match's variance along it (None: ``weakAxisFusion`` off),
+        the share ``keep`` of its position there that a match keeps (1: all, the scan fixes that axis at least
+        as well as the odometry does), and each particle's odometric pose: its pose at the last update composed
+        with the odometry since, less the systematic part learned (Zhang, Kaess & Singh 2016, as karto's
+        :func:`~smokenav.algorithms.graphslam._odometry_along`)."""
+        ps = self.ps
+        assert ps is not None
+        if not self.p.weakAxisFusion:
+            return None, 1.0, ps.poses
+        c, s = np.cos(b.angles), np.sin(b.angles)
+        pts = se2_compose(np.broadcast_to(self.mount, (b.ranges.shape[0], 3)),
+                          np.column_stack((b.ranges * c, b.ranges * s, np.zeros_like(c))))[:, :2]
+        d = degeneracy(pts)
+        weak = (d.weak_axis, weak_axis_variance(d, self.p.delta))
+        noise = self.odometry_noise.noise()
+        units = motion_units(acc)
+        w = fusion_weight(weak[1], (noise.var_t if noise is not None else PRIOR_VAR_T) * units)
+        if w is None:
+            return weak, 1.0, ps.poses
+        self.degenerate_updates += 1
+        inc = acc if noise is None else se2_compose(acc, noise.bias * units)
+        return weak, w, se2_compose(ps.at_update, np.broadcast_to(inc, ps.at_update.shape))
 
     # --- results ---------------------------------------------------------------------
     def _path(self, i: int) -> NDArray[np.float64]:
@@ -386,6 +435,6 @@ class GmappingMapper:
         return MapperOutput(self._grid(b), traj, self.updates,
                             {"updates": self.updates, "resamplings": self.resamplings,
                              "tiles": self.pool.capacity, "tile_pool_mb": self.pool.bytes() / 2**20,
-                             "tiles_peak": self.tiles_peak,
+                             "tiles_peak": self.tiles_peak, "degenerate_updates": self.degenerate_updates,
                              "tiles_peak_mb": self.tiles_peak * self.pool.bytes() / self.pool.capacity / 2**20},
                             extra_trajectories={"online": online})

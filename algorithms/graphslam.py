@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from smokenav.core.geometry import se2_compose
 
 from .graph.model import PoseGraph, Residual
-from .degeneracy import degeneracy, weak_axis_variance
+from .degeneracy import PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
 from .kernels.coverage import seen_points
 from .kernels.surfaces import join_surfaces
 from .loopgate import LoopGate, motion_units
@@ -65,8 +65,6 @@ class FrontEndSettings:
     ambiguity_surface_points: float = 0.0  # and the scan's surfaces see at most this many points head-on along the axis (0: any)
 
 
-PRIOR_VAR_T = 0.05**2  # m^2 per unit of motion: the odometry's noise before it is learned (poor wheels: 5 %)
-MATCH_WEIGHT_KEPT = 0.5  # along the weak axis, a match at least as precise as the odometry is kept as it is
 
 
 class GraphBackend(Protocol):
@@ -470,8 +468,8 @@ class GraphFrontEnd:
         noise = self.gate.noise()
         var_o = (noise.var_t if noise is not None else PRIOR_VAR_T) * motion_units(odometry)
         axis, var_m = max(axes, key=lambda a: a[1])
-        w = var_o / (var_o + var_m)
-        if w > MATCH_WEIGHT_KEPT:
+        w = fusion_weight(var_m, var_o)
+        if w is None:
             return None
         self.degenerate_scans += 1
         return axis, w
@@ -567,15 +565,10 @@ class GraphFrontEnd:
 def _odometry_along(m: Match, odometric: NDArray[np.float64], weak_axis: NDArray[np.float64], weight: float
                     ) -> Match:
     """The match with its position along the scan's weak axis (base frame) moved to the odometric pose's but for
-    ``weight`` of the difference: the variance-weighted mean of the two there. Zhang, Kaess & Singh (2016) remap
-    a degenerate direction to the prior's solution; here the match keeps the share its information along the
-    axis earns it. Along a featureless corridor it earns none, and a shift there is the matcher's bias (more of
-    the scan laid on walls already mapped), not the robot's motion."""
-    c, s = math.cos(float(m.pose[2])), math.sin(float(m.pose[2]))
-    axis = np.array([c * weak_axis[0] - s * weak_axis[1], s * weak_axis[0] + c * weak_axis[1]])
-    pose = m.pose.copy()
-    pose[:2] = m.pose[:2] - axis * ((1.0 - weight) * float(axis @ (m.pose[:2] - odometric[:2])))
-    return Match(pose, m.covariance, m.response)
+    ``weight`` of the difference: the variance-weighted mean of the two there (:func:`.degeneracy.along_axis`).
+    Along a featureless corridor the match earns no weight, and a shift there is the matcher's bias (more of the
+    scan laid on walls already mapped), not the robot's motion."""
+    return Match(along_axis(m.pose, odometric, weak_axis, weight), m.covariance, m.response)
 
 
 def _weighted_mean(means: list[NDArray[np.float64]], covs: list[NDArray[np.float64]]) -> NDArray[np.float64]:

@@ -314,13 +314,28 @@ def test_the_climb_that_skips_the_pose_it_left_ends_where_gmappings_full_climb_d
     starts = np.array([start, true.as_array(), start[::-1] * [1, 1, 0.01] + [0, 0, true.theta]])
     tables = np.stack([table] * 3)
     for minimum in (0.0, 1e9):  # the match kept, or (no match scores that much) the start
-        poses, scores, likes = match_particles(tables, *args[1:], starts, 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5,
-                                               minimum)
+        poses, scores, likes, raw = match_particles(tables, *args[1:], starts, 0.05, 0.075, 1, free_delta, 0.05, 0.05,
+                                                    5, minimum, starts, 1.0, 0.0, 1.0)
         for i in range(3):
             p, sc = optimize(*args, starts[i], 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5)
             kept = p if sc > minimum else starts[i]
-            assert np.array_equal(poses[i], kept) and scores[i] == sc
+            assert np.array_equal(poses[i], kept) and np.array_equal(raw[i], kept) and scores[i] == sc
             assert likes[i] == likelihood_and_score(*args, kept, 0.05, 0.075, 1, free_delta)[1]
+    # fused along a weak axis (base frame): along it the pose keeps a quarter of the match's lead on the target,
+    # across it the match, and the likelihood is the fused pose's
+    axis = np.array([math.cos(0.4), math.sin(0.4)])
+    targets = starts + [0.03, -0.02, 0.0]
+    poses, scores, likes, raw = match_particles(tables, *args[1:], starts, 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5,
+                                                0.0, targets, axis[0], axis[1], 0.25)
+    for i in range(3):
+        p, _ = optimize(*args, starts[i], 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5)
+        assert np.array_equal(raw[i], p) and poses[i, 2] == p[2]
+        c, s = math.cos(p[2]), math.sin(p[2])
+        w = np.array([c * axis[0] - s * axis[1], s * axis[0] + c * axis[1]])  # the axis in the world
+        across = np.array([-w[1], w[0]])
+        assert w @ (poses[i, :2] - targets[i, :2]) == pytest.approx(0.25 * (w @ (p[:2] - targets[i, :2])), abs=1e-12)
+        assert across @ poses[i, :2] == pytest.approx(across @ p[:2], abs=1e-12)
+        assert likes[i] == likelihood_and_score(*args, poses[i], 0.05, 0.075, 1, free_delta)[1]
 
 
 def test_motion_noise_grows_with_motion_as_gmapping_draws_it() -> None:
@@ -334,6 +349,8 @@ def test_the_studys_sonar_preset() -> None:
     s = PRESETS["sonar"]
     assert (s.maxUrange, s.linearUpdate, s.angularUpdate, s.temporalUpdate, s.particles) == (16.0, 0.5, 0.8, 3.0, 30)
     assert s.delta == 0.025  # the study's 1 cm cells claim an accuracy sonar maps do not have (see PRESETS)
+    assert not s.weakAxisFusion and not PRESETS["slam-gmapping"].weakAxisFusion, "both as measured: without the fusion"
+    assert GmappingParams().weakAxisFusion
 
 
 def test_sonar_only_gmapping_corrects_odometry_error_in_the_arena() -> None:
@@ -371,3 +388,32 @@ def test_gmapping_maps_the_ideal_arena_within_bounds(proposal) -> None:
     online = res.output.extra_trajectories["online"]
     assert np.array_equal(online.stamps_ns, log.scan_stamps_ns)
     assert res.output.info["updates"] == res.output.scans_processed > 10
+
+
+def test_along_a_featureless_corridor_each_particle_keeps_its_odometric_position() -> None:
+    """gen-corridor-2 (walls without features, URG-04LX, wheel noise at the catalogue's defaults): each
+    particle's match slides along the corridor (more of the scan laid on walls already mapped as it shifts
+    back), and gmapping ends far worse than its odometry. With ``weakAxisFusion`` the position along the scan's
+    weak axis is the variance-weighted mean of the match's and the particle's odometric pose, and there the
+    match has almost no information: far better than the bare filter or the odometry alone."""
+    from dataclasses import replace
+
+    from smokenav.algorithms.odometry import OdometryMapper
+    from smokenav.algorithms.params import base_params
+    from smokenav.datasets.sim.sensors import LASER_MODELS, RobotSensors
+
+    sim = simulate_trial("gen-corridor-2", "tour", ["odom-random"],
+                         sensors=replace(RobotSensors(sonar=None), laser=LASER_MODELS["urg-240"]))
+    log = to_log(sim)
+
+    def run(cls, **kw):
+        p = replace(base_params(cls, None, cls.name), **kw)
+        r = run_mapper(log, Stage(cls.name, cls, p), 0)
+        return ate(r.output.trajectory, sim.truth).translation_m.rmse, r.output.info
+
+    odometry, _ = run(OdometryMapper)
+    bare, info = run(GmappingMapper, weakAxisFusion=False)
+    assert info["degenerate_updates"] == 0
+    fused, info = run(GmappingMapper, weakAxisFusion=True)
+    assert info["degenerate_updates"] > 0
+    assert fused < 0.25 * odometry and fused < 0.25 * bare, (fused, odometry, bare)

@@ -106,5 +106,6 @@ def warmup() -> None:
     args = (table, pool.vh, pool.sxy, 0.0, 0.0, 0.05, rr, aa, np.ones(2), mount)
     likelihood_and_score(*args, np.zeros(3), 0.05, 0.075, 1, 0.07)
     optimize(*args, np.zeros(3), 0.05, 0.075, 1, 0.07, 0.05, 0.05, 1)
-    match_particles(table[None], *args[1:], np.zeros((1, 3)), 0.05, 0.075, 1, 0.07, 0.05, 0.05, 1, 0.0)
+    match_particles(table[None], *args[1:], np.zeros((1, 3)), 0.05, 0.075, 1, 0.07, 0.05, 0.05, 1, 0.0, np.zeros((1, 3)),
+                    1.0, 0.0, 0.5)
     proposal(*args, np.zeros(3), np.zeros(3), np.ones(3), 0.05, 0.075, 1, 0.07, 0.01, 0.01, 0.005, 0.005)

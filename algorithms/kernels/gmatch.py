@@ -156,28 +156,41 @@ def optimize(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.fl
 def match_particles(tables: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.float32], ox: float, oy: float,
                     res: float, ranges: NDArray[np.float64], angles: NDArray[np.float64], wts: NDArray[np.float64],
                     mount: NDArray[np.float64], starts: NDArray[np.float64], sigma: float, lsigma: float, kernel: int,
-                    free_delta: float, lstep: float, astep: float, iterations: int, minimum_score: float
-                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+                    free_delta: float, lstep: float, astep: float, iterations: int, minimum_score: float,
+                    targets: NDArray[np.float64], axis_x: float, axis_y: float, keep: float
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Every particle's update of gmapping's ``optimum`` path in one call: each particle ``i`` (map
     ``tables[i]``, pose ``starts[i]``) climbs to its match, keeps its start where the match scores at most
-    ``minimum_score``, and gets the log-likelihood of the pose it keeps. Returns (poses (P, 3), scores,
-    log-likelihoods)."""
+    ``minimum_score``, and gets the log-likelihood of the pose it keeps. With ``keep`` < 1 the match's position
+    along the scan's weak axis (``axis_x``, ``axis_y``, base frame) keeps only ``keep`` of its difference from
+    ``targets[i]`` (the particle's odometric pose), as :func:`~smokenav.algorithms.graphslam._odometry_along`
+    does for karto, and the likelihood is that of the fused pose. Returns (poses (P, 3), scores,
+    log-likelihoods, the matches before the fusion (P, 3))."""
     n = starts.shape[0]
     ca = np.cos(angles)
     sa = np.sin(angles)
     poses = np.empty((n, 3))
+    raw = np.empty((n, 3))
     scores = np.empty(n)
     likes = np.empty(n)
     for i in range(n):
         best, score = _climb(tables[i], vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, starts[i], sigma, lsigma,
                              kernel, free_delta, lstep, astep, iterations)
         centre = best if score > minimum_score else starts[i].copy()
+        raw[i] = centre
+        if keep < 1.0 and score > minimum_score:
+            c, s = math.cos(centre[2]), math.sin(centre[2])
+            wx, wy = c * axis_x - s * axis_y, s * axis_x + c * axis_y
+            shift = (1.0 - keep) * (wx * (centre[0] - targets[i, 0]) + wy * (centre[1] - targets[i, 1]))
+            centre = centre.copy()
+            centre[0] -= wx * shift
+            centre[1] -= wy * shift
         _, like, _ = _match(tables[i], vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, centre[0], centre[1],
                             centre[2], sigma, lsigma, kernel, free_delta)
         poses[i] = centre
         scores[i] = score
         likes[i] = like
-    return poses, scores, likes
+    return poses, scores, likes, raw
 
 
 @njit(cache=True)
