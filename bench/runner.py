@@ -304,16 +304,29 @@ def run_suite(suite: Suite, results: Path, *, jobs: int = 2, scheduler: str | No
         from .isolate import kill_all
 
         kill_all()
+        # the table of what finished, so that a long bench stopped midway can be reported; it resumes as before.
+        # A run can finish between the last row collected and the interrupt: its directory says so
+        for i, job in todo:
+            done = runs_dir / job["key"] / "metrics.json"
+            if i not in rows and done.exists():
+                rows[i] = json.loads(done.read_text())
+        _write_table(results, suite.name, len(specs), rows, len(todo), t0, interrupted=True)
         raise
     finally:
         bar.close()
-    table = pd.DataFrame([rows[i] for i in sorted(rows)])
+    return _write_table(results, suite.name, len(specs), rows, len(todo), t0, interrupted=False)
+
+
+def _write_table(results: Path, name: str, runs: int, rows: dict[int, dict[str, Any]], todo: int, t0: float,
+                 interrupted: bool) -> pd.DataFrame:
+    """RESULTS/results.csv (a row per run with a result, in the suite's order) and RESULTS/bench.json."""
+    table = pd.DataFrame([rows[i] for i in sorted(rows) if rows[i].get("status") != "interrupted"])
     atomic_write_text(results / "results.csv", table.to_csv(index=False))
+    status = table["status"] if "status" in table else pd.Series(dtype=object)
     atomic_write_text(results / "bench.json", json.dumps(
-        {"suite": suite.name, "runs": len(specs), "ran": len(todo), "wall_s": time.monotonic() - t0,
-         "failed": int((table.get("status") == "failed").sum()) if "status" in table else 0,
-         "skipped": int((table.get("status") == "skipped").sum()) if "status" in table else 0},
-        indent=2) + "\n")
+        {"suite": name, "runs": runs, "ran": todo, "wall_s": time.monotonic() - t0,
+         "failed": int((status == "failed").sum()), "skipped": int((status == "skipped").sum()),
+         "interrupted": interrupted, "not_run": runs - len(table)}, indent=2) + "\n")
     return table
 
 

@@ -136,6 +136,9 @@ def write_report(results: Path, out: Path) -> Path:
     r.para(f"{len(table)} runs: {counts.get('ok', 0)} ok, {counts.get('failed', 0)} failed, {counts.get('skipped', 0)} "
            f"skipped. Code version {suite.get('code_version')}; bench wall time of the last invocation "
            f"{bench.get('wall_s', float('nan')):.0f} s for {bench.get('ran', 0)} runs.")
+    if bench.get("not_run"):
+        r.para(f"**Partial: {bench['not_run']} of the suite's {bench.get('runs')} runs have no result yet** (the bench "
+               "was interrupted); every figure below is over the runs that finished. Run the bench again to resume.")
 
     _warnings_section(r, table)
 

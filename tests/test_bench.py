@@ -502,10 +502,13 @@ def _live_worker(c) -> bool:
         return False
 
 
-def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(tmp_path, bad_plugins) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(tmp_path, bad_plugins, sig) -> None:
     """Ctrl-C waited for the running jobs (up to the suite's timeout) before killing them, since the workers
     have sessions of their own and the pool was waited on first. Killed runs are not failed rows: a restart
-    runs them. (Two runs hang for an hour, so the bench is surely mid-suite when it is interrupted.)"""
+    runs them. (Two runs hang for an hour, so the bench is surely mid-suite when it is interrupted.) SIGTERM
+    stops it the same way, and either leaves the table of the runs that finished, which the report marks as
+    partial."""
     import psutil
 
     path = write(tmp_path, """
@@ -540,7 +543,7 @@ def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(
     assert len(workers) == 2 and len(done) == 2 and proc.poll() is None, "could not catch the bench mid-suite"
     kept = {d.name: (d / "status.json").stat().st_mtime_ns for d in done}
     t0 = time.monotonic()
-    os.kill(proc.pid, signal.SIGINT)
+    os.kill(proc.pid, sig)
     try:
         code = proc.wait(timeout=60)
     except subprocess.TimeoutExpired:  # say where it is stuck: the CLI prints its threads' stacks on SIGUSR1
@@ -558,6 +561,12 @@ def test_ctrl_c_stops_the_bench_and_its_workers_at_once_and_keeps_what_finished(
     assert runs == {name: "ok" for name in kept}, runs  # nothing recorded for the interrupted runs
     for name, mtime in kept.items():
         assert (res / "runs" / name / "status.json").stat().st_mtime_ns == mtime
+    table = pd.read_csv(res / "results.csv")
+    assert sorted(table["key"]) == sorted(kept) and set(table["status"]) == {"ok"}, table
+    bench = json.loads((res / "bench.json").read_text())
+    assert bench["interrupted"] and bench["not_run"] == 2 and bench["runs"] == 4, bench
+    assert main(["report", str(res), "-o", str(tmp_path / "rep")]) == 0
+    assert "Partial: 2 of the suite's 4 runs have no result yet" in (tmp_path / "rep" / "report.md").read_text()
 
 
 def test_two_benches_on_one_results_folder_map_each_run_once(tmp_path, monkeypatch) -> None:

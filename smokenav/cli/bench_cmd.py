@@ -71,9 +71,18 @@ def _bench(args: argparse.Namespace) -> int:
     check_output_dir(args.output, [args.suite] if Path(args.suite).exists() else [], resumable=True)
     if args.report:
         check_output_dir(args.report, resumable=True)
-    table = run_suite(suite, args.output, jobs=args.jobs, scheduler=args.scheduler, retry_failed=args.retry_failed,
-                      realtime=args.realtime, data_root=args.data, timeout_s=args.timeout,
-                      memory_limit_mb=args.memory_limit)
+    import signal
+
+    def terminate(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt  # SIGTERM stops the bench as Ctrl-C does: workers killed, the table of what finished
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        table = run_suite(suite, args.output, jobs=args.jobs, scheduler=args.scheduler,
+                          retry_failed=args.retry_failed, realtime=args.realtime, data_root=args.data,
+                          timeout_s=args.timeout, memory_limit_mb=args.memory_limit)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     status = table["status"].value_counts().to_dict() if "status" in table else {}
     print(f"bench {suite.name}: {len(table)} runs: {status.get('ok', 0)} ok, {status.get('failed', 0)} failed, "
           f"{status.get('skipped', 0)} skipped -> {args.output / 'results.csv'}")
