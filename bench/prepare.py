@@ -21,23 +21,13 @@ from smokenav.core.proc import PARENT_ENV, die_with_parent
 
 
 def missing_simulations(refs: Sequence[str]) -> list[str]:
-    """The distinct ``sim:`` refs of ``refs`` whose bag is not in the cache yet (malformed ones are left out:
-    :func:`prepare_log` reports them)."""
-    from smokenav.core.errors import SmokenavError
+    """The distinct ``sim:`` refs of ``refs`` whose bag is not in the cache yet. A malformed one (unknown world,
+    laser or effect) raises its :class:`~smokenav.core.errors.UsageError` here, before anything is simulated."""
     from smokenav.datasets.open import cached_simulation
     from smokenav.datasets.registry import cache_dir
 
     cache = cache_dir()
-    out: list[str] = []
-    for ref in dict.fromkeys(refs):
-        if not ref.startswith("sim:"):
-            continue
-        try:
-            if cached_simulation(ref, cache) is None:
-                out.append(ref)
-        except (SmokenavError, ValueError, KeyError):
-            continue
-    return out
+    return [ref for ref in dict.fromkeys(refs) if ref.startswith("sim:") and cached_simulation(ref, cache) is None]
 
 
 def simulate_missing(refs: Sequence[str], jobs: int, stream: TextIO | None = None) -> int:

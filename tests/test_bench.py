@@ -664,6 +664,18 @@ def test_missing_simulations_are_simulated_in_parallel_children_bit_for_bit(tmp_
         assert twin.with_name(truth.name).read_bytes() == truth.read_bytes(), ref
 
 
+def test_a_malformed_simulated_log_stops_the_bench_before_any_log_is_simulated(tmp_path, monkeypatch) -> None:
+    from smokenav.core.errors import UsageError
+
+    monkeypatch.setenv("SMOKENAV_CACHE", str(tmp_path / "cache"))
+    suite = load_suite(write(tmp_path, TINY.replace(
+        'datasets: [{label: arena, log: "sim:mrl-arena:1"}]',
+        'datasets: [{label: arena, log: "sim:mrl-arena:1"}, {label: bad, log: "sim:mrl-arena:1+no-such-effect"}]')))
+    with pytest.raises(UsageError, match="no-such-effect"):
+        run_suite(suite, tmp_path / "res", jobs=2, progress=False)
+    assert not list((tmp_path / "cache").glob("sim/*.bag"))
+
+
 def test_the_progress_never_counts_more_runs_running_than_jobs(tmp_path, capsys) -> None:
     """A worker's thread takes the next run as soon as its run returns, before the main thread has counted that
     run done: the count of runs running must not include it."""
