@@ -32,8 +32,8 @@ MAX_THICKNESS = 0.2  # a line-like neighbourhood: minor/major spread ratio (σ) 
 # the fusion of a match with the odometry along the weak axis (karto, lago, gmapping)
 PRIOR_VAR_T = 0.05**2  # m^2 per unit of motion: the odometry's noise before it is learned (poor wheels: 5 %)
 MATCH_WEIGHT_KEPT = 0.5  # along the weak axis, a match at least as precise as the odometry is kept as it is
-MATCH_VAR_R = 0.01**2  # rad^2: a match's heading variance where a matcher without covariance (gmapping,
-# coreslam) teaches the learner of the odometry's noise (loopgate): all matches count alike there
+MATCH_VAR_R = 0.01**2  # rad^2: a match's heading variance where a matcher without covariance (gmapping)
+# teaches the learner of the odometry's noise (loopgate): all matches count alike there
 
 
 @dataclass(frozen=True, slots=True)
