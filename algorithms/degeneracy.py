@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .kernels.normals import neighbourhood_moments
+from .kernels.normals import line_normals, median
 
 HALF_WINDOW = 12  # neighbours each side along the scan at most
 NEIGHBOUR_RADIUS = 0.2  # m: the neighbourhood, wide against range noise; farther points belong to another surface
@@ -50,27 +50,9 @@ class Degeneracy:
 def surface_normals(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(M, 2) unit normals of the line-like neighbourhoods of scan points given in beam order, and (M,) the
     spread (σ, m) of each neighbourhood across its line."""
-    n = points.shape[0]
-    if n < MIN_NEIGHBOURS:
-        return np.zeros((0, 2)), np.zeros(0)
-    x, y = points[:, 0], points[:, 1]
-    # the neighbourhood grows with the spacing of the beams at the point's range, so a coarse laser's far walls
-    # still get normals (the angular step is the median between consecutive points, seen from the base frame)
-    step = float(np.median(np.abs(np.diff(np.arctan2(y, x))))) if n > 1 else 0.0
-    radius = np.maximum(NEIGHBOUR_RADIUS, SPACINGS * np.hypot(x, y) * step)
-    mom = neighbourhood_moments(np.ascontiguousarray(x), np.ascontiguousarray(y), radius, HALF_WINDOW)
-    cnt, sx, sy, sxx, sxy, syy = (mom[:, i] for i in range(6))
-    ok = cnt >= MIN_NEIGHBOURS
-    c = cnt[ok]
-    mx, my = sx[ok] / c, sy[ok] / c
-    cxx, cxy, cyy = sxx[ok] / c - mx * mx, sxy[ok] / c - mx * my, syy[ok] / c - my * my
-    half_diff = 0.5 * (cxx - cyy)
-    root = np.sqrt(half_diff * half_diff + cxy * cxy)
-    mean = 0.5 * (cxx + cyy)
-    major, minor = mean + root, np.maximum(mean - root, 0.0)
-    line = (major > 0.0) & (minor <= MAX_THICKNESS * MAX_THICKNESS * major)
-    theta = 0.5 * np.arctan2(2.0 * cxy[line], 2.0 * half_diff[line]) + 0.5 * math.pi  # normal ⟂ the major axis
-    return np.column_stack((np.cos(theta), np.sin(theta))), np.sqrt(minor[line])
+    return line_normals(np.ascontiguousarray(points[:, 0], dtype=np.float64),
+                        np.ascontiguousarray(points[:, 1], dtype=np.float64), HALF_WINDOW, NEIGHBOUR_RADIUS, SPACINGS,
+                        MIN_NEIGHBOURS, MAX_THICKNESS)
 
 
 def degeneracy(points: NDArray[np.float64]) -> Degeneracy:
@@ -78,7 +60,7 @@ def degeneracy(points: NDArray[np.float64]) -> Degeneracy:
     nrm, spread = surface_normals(points)
     h = nrm.T @ nrm if nrm.shape[0] else np.zeros((2, 2))
     w, v = np.linalg.eigh(h)
-    noise = float(np.median(spread)) if spread.size else 0.0
+    noise = float(median(spread)) if spread.size else 0.0
     return Degeneracy(v[:, 0].copy(), float(max(w[0], 0.0)), float(w[1]), int(nrm.shape[0]), noise)
 
 

@@ -3,7 +3,7 @@
 * :mod:`.raytrace`: log-odds occupancy update by ray traversal;
 * :mod:`.lookup`: bilinear map lookup with gradient, Gauss-Newton scan-to-map alignment;
 * :mod:`.fields`: distance map and likelihood field;
-* :mod:`.normals`: neighbourhood moments of scan points, for surface normals;
+* :mod:`.normals`: neighbourhood moments and line normals of scan points, for the scan's degeneracy;
 * :mod:`.gridmap`: a log-odds grid that grows as the robot explores, and a multi-resolution pyramid.
 """
 
@@ -50,10 +50,12 @@ def warmup() -> None:
 
     from .holes import draw_rays, pattern_search, rmhc_search, scan_score
     from .coverage import seen_points
-    from .normals import neighbourhood_moments
+    from .normals import line_normals, median, neighbourhood_moments
     from .surfaces import join_surfaces
 
     neighbourhood_moments(np.zeros(3), np.ones(3), np.ones(3), 1)
+    line_normals(np.linspace(1.0, 2.0, 8), np.ones(8), 2, 0.2, 5.0, 5, 0.2)
+    median(np.ones(3))
     arc = np.column_stack((np.cos(np.linspace(0.1, 1.0, 6)), np.sin(np.linspace(0.1, 1.0, 6))))
     join_surfaces(arc, 0.0, 0.0, 0.3, 0.5, 0.03, 0.015, 0.0)
     seen_points(arc * 0.5, np.zeros((1, 3)), np.linspace(0.1, 1.0, 6), np.ones(6), np.array([0, 6], dtype=np.int64),
