@@ -6,7 +6,16 @@ occupancy (:func:`~smokenav.algorithms.kernels.gauss_newton_match`), coarse to f
 pyramid (3 iterations on coarser levels, 5 on the finest, as hector_mapping). The map is updated only
 when the pose has moved more than the distance or angle thresholds since the last update.
 Odometry is not used unless ``use_odometry`` is set, in which case the odometry increment seeds
-the match instead of the constant-pose prediction.
+the match instead of the constant-pose prediction, and (``weak_axis_fusion``) along the direction the
+scan's surfaces constrain least, a featureless corridor's, the pose is the variance-weighted mean of the
+match's and the odometry's (Zhang, Kaess & Singh 2016; the match's variance from the scan's normals,
+Censi 2007; the odometry's learned online from the matches, :mod:`.loopgate`), as karto's and gmapping's.
+Gauss-Newton on a corridor slides along it: a shift back lays the scan's far points on walls already
+mapped, and nothing in the objective pulls it forward again. The weak axis is read from every scan: one
+read at map updates only and kept for the scans between (0.4 m) let a scan that saw a door lend its
+information to the blind ones after it, and hector slid again (gen-corridor-0, ideal odometry: 6.3 m
+against 0.07 m, both with the odometry's prior noise). The noise is learned at map updates, from the
+raw match against the odometry since the last.
 
 Known bias of the method, kept: the objective's optimum is pulled a fraction of a cell towards the
 unknown side of the walls (free cells read 0.4 in front of a wall, unknown ones 0.5 behind it),
@@ -31,7 +40,9 @@ from smokenav.core.log import Frame
 from . import kernels
 from .api import MapperOutput, SensorSetup
 from .beams import BeamProjector
+from .degeneracy import MATCH_VAR_R, PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
 from .kernels import MapPyramid, UpdateModel, gauss_newton_pyramid
+from .loopgate import LoopGate, OdometryNoise, motion_units
 from .params import param, validate
 from .poses import KeyedTracker
 
@@ -54,6 +65,9 @@ class HectorParams:
     no_return_clear: float = param(0.0, "clear free space this far along no-return beams (0: ignore them)", "m",
                                    minimum=0.0)
     use_odometry: bool = param(False, "seed each match with the odometry increment instead of the last pose")
+    weak_axis_fusion: bool = param(True, "with use_odometry: along the direction the scan's surfaces constrain "
+                                   "least (a corridor's), take the variance-weighted mean of the match's and the "
+                                   "odometry's position, the odometry's noise learned online from the matches")
     min_points: int = param(10, "scans with fewer usable points are not matched", minimum=1)
     max_angle_step: float = param(0.2, "largest rotation of one Gauss-Newton step", "rad", minimum=0.0)
     # the translation of one step is limited to one cell of the level it is taken on
@@ -84,6 +98,14 @@ class HectorMapper:
         self.track = KeyedTracker(params.use_odometry)
         self.last_update: Pose2D | None = None
         self.map_updates = 0
+        # weak-axis fusion: the odometry's noise, learned at each map update from the raw match against the odometry
+        # since the last one; the weak axis of the last matched scan (base frame) and the match's variance along it
+        self.fuse = params.use_odometry and params.weak_axis_fusion
+        self.odometry_noise = LoopGate(0.0)
+        self._noise: OdometryNoise | None = None
+        self._analysed: tuple[Pose2D, Pose2D | None] | None = None
+        self._weak: tuple[np.ndarray, float] | None = None
+        self.degenerate_scans = 0
 
     def process(self, frame: Frame) -> Pose2D:
         predicted = self.track.predict(frame.odometry)
@@ -92,11 +114,14 @@ class HectorMapper:
             return self.track.skip(frame.stamp_ns)
         if self.maps is None:
             self.maps = MapPyramid(self.p.map_resolution, self.p.map_levels, (predicted.x, predicted.y))
-            est = predicted
+            est = matched = predicted
         else:
-            est = self._match(predicted, b.hits, b.hit_weights)
+            matched = self._match(predicted, b.hits, b.hit_weights)
+            est = self._fuse(predicted, matched, b.hits) if self.fuse and frame.odometry is not None else matched
         self.track.key(frame.stamp_ns, est)
         if self._needs_update(est):
+            if self.fuse:
+                self._learn(est, matched, frame.odometry)
             sensor_xy, ends, hit = b.in_map(est)
             self.maps.integrate(sensor_xy, ends, hit, self.model, b.weights())
             self.last_update = est
@@ -110,6 +135,40 @@ class HectorMapper:
         return Pose2D(*gauss_newton_pyramid(probs, origins, resolutions, pts, w, guess.x, guess.y, guess.theta,
                                             self.p.iterations_coarse, self.p.iterations_fine, self.p.max_angle_step,
                                             self.p.line_search))
+
+    def _fuse(self, predicted: Pose2D, matched: Pose2D, pts: np.ndarray) -> Pose2D:
+        """The match, with its position along the scan's weak axis pulled to the odometric one by their variances
+        (:func:`~smokenav.algorithms.degeneracy.fusion_weight`) where the odometry is the more precise there."""
+        d = degeneracy(pts)
+        var = weak_axis_variance(d, self.p.map_resolution)
+        self._weak = (d.weak_axis, var)
+        last = self.track.pose
+        inc = last.between(predicted)  # the odometry since the last scan
+        units = motion_units(inc.as_array())
+        noise = self._noise
+        w = fusion_weight(var, (noise.var_t if noise is not None else PRIOR_VAR_T) * units)
+        if w is None:
+            return matched
+        self.degenerate_scans += 1
+        if noise is not None:  # the systematic part taken out
+            inc = inc.compose(Pose2D.from_array(noise.bias * units))
+        return Pose2D.from_array(along_axis(matched.as_array(), last.compose(inc).as_array(), d.weak_axis, w))
+
+    def _learn(self, est: Pose2D, matched: Pose2D, odometry: Pose2D | None) -> None:
+        """At each map update, the raw match against the odometry since the last update teaches the odometry's
+        noise (:class:`~smokenav.algorithms.loopgate.LoopGate`); the variance along the weak axis of the scan keeps
+        a component the match does not resolve out of it."""
+        prev = self._analysed
+        if prev is not None and odometry is not None and prev[1] is not None and self._weak is not None:
+            # the match's position variance: a uniform error over one cell of the finest level (res^2 / 12). res^2
+            # itself is the loop gate's MAX_INFORMATIVE_VAR_T at 5 cm cells, and with the weak axis's share added no
+            # component would ever teach anything: the noise stayed at its prior (on the development worlds, the
+            # corridors' ATE 0.28-0.54 m with the prior, 0.02-0.10 m learned)
+            mv = self.p.map_resolution ** 2 / 12.0
+            self.odometry_noise.add(prev[0].between(matched).as_array(), np.diag([mv, mv, MATCH_VAR_R]),
+                                    prev[1].between(odometry).as_array(), self._weak)
+            self._noise = self.odometry_noise.noise()
+        self._analysed = (est, odometry)
 
     def _needs_update(self, est: Pose2D) -> bool:
         last = self.last_update
@@ -126,5 +185,10 @@ class HectorMapper:
     def finish(self) -> MapperOutput:
         if self.maps is None:
             raise MapperError(f"hector: no scan had {self.p.min_points} or more usable points; no map was started")
-        return MapperOutput(self.maps[0].to_occupancy(), self.track.trajectory(), len(self.track.keys),
-                            {"map_updates": self.map_updates})
+        info: dict[str, Any] = {"map_updates": self.map_updates, "degenerate_scans": self.degenerate_scans}
+        noise = self._noise
+        if noise is not None:  # what the fusion learned of the odometry (the loop gate's form, as karto's run.json)
+            info["odometry_noise"] = {"sigma_t_per_unit": math.sqrt(noise.var_t),
+                                      "sigma_r_per_unit": math.sqrt(noise.var_r),
+                                      "bias_per_unit": [float(b) for b in noise.bias], "samples": noise.samples}
+        return MapperOutput(self.maps[0].to_occupancy(), self.track.trajectory(), len(self.track.keys), info)
