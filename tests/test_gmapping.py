@@ -396,21 +396,10 @@ def test_along_a_featureless_corridor_each_particle_keeps_its_odometric_position
     back), and gmapping ends far worse than its odometry. With ``weakAxisFusion`` the position along the scan's
     weak axis is the variance-weighted mean of the match's and the particle's odometric pose, and there the
     match has almost no information: far better than the bare filter or the odometry alone."""
-    from dataclasses import replace
-
+    from corridor import corridor_runner
     from smokenav.algorithms.odometry import OdometryMapper
-    from smokenav.algorithms.params import base_params
-    from smokenav.datasets.sim.sensors import LASER_MODELS, RobotSensors
 
-    sim = simulate_trial("gen-corridor-2", "tour", ["odom-random"],
-                         sensors=replace(RobotSensors(sonar=None), laser=LASER_MODELS["urg-240"]))
-    log = to_log(sim)
-
-    def run(cls, **kw):
-        p = replace(base_params(cls, None, cls.name), **kw)
-        r = run_mapper(log, Stage(cls.name, cls, p), 0)
-        return ate(r.output.trajectory, sim.truth).translation_m.rmse, r.output.info
-
+    run = corridor_runner()
     odometry, _ = run(OdometryMapper)
     bare, info = run(GmappingMapper, weakAxisFusion=False)
     assert info["degenerate_updates"] == 0

@@ -2,15 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
+from corridor import corridor_runner
 from smokenav.algorithms.hector import HectorMapper
 from smokenav.algorithms.odometry import OdometryMapper
-from smokenav.algorithms.params import base_params
-from smokenav.algorithms.runner import Stage, run_mapper
-from smokenav.datasets.sim.sensors import LASER_MODELS, RobotSensors
-from smokenav.datasets.sim.simulate import simulate_trial, to_log
-from smokenav.metrics.trajectory import ate
 
 
 def test_along_a_featureless_corridor_hector_with_odometry_keeps_the_odometric_position() -> None:
@@ -19,15 +13,7 @@ def test_along_a_featureless_corridor_hector_with_odometry_keeps_the_odometric_p
     the odometry. With ``weak_axis_fusion`` the position along the scan's weak axis is the variance-weighted
     mean of the match's and the odometric one, the odometry's noise learned from the matches at map updates
     (odometry 0.84 m, bare 7.94 m, fused 0.077 m)."""
-    sim = simulate_trial("gen-corridor-2", "tour", ["odom-random"],
-                         sensors=replace(RobotSensors(sonar=None), laser=LASER_MODELS["urg-240"]))
-    log = to_log(sim)
-
-    def run(cls, **kw):
-        p = replace(base_params(cls, None, cls.name), **kw)
-        r = run_mapper(log, Stage(cls.name, cls, p), 0)
-        return ate(r.output.trajectory, sim.truth).translation_m.rmse, r.output.info
-
+    run = corridor_runner()
     odometry, _ = run(OdometryMapper)
     bare, info = run(HectorMapper, use_odometry=True, weak_axis_fusion=False)
     assert info["degenerate_scans"] == 0

@@ -1,0 +1,28 @@
+"""The featureless corridor the weak-axis fusion tests share: gen-corridor-2, route ``tour``, URG-04LX, wheel
+noise at the catalogue's defaults (``odom-random``)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import replace
+from typing import Any
+
+from smokenav.algorithms.params import base_params
+from smokenav.algorithms.runner import Stage, run_mapper
+from smokenav.datasets.sim.sensors import LASER_MODELS, RobotSensors
+from smokenav.datasets.sim.simulate import simulate_trial, to_log
+from smokenav.metrics.trajectory import ate
+
+
+def corridor_runner() -> Callable[..., tuple[float, Mapping[str, Any]]]:
+    """``run(MapperClass, **params)`` -> (ATE RMSE m, the run's info) on the corridor, simulated once."""
+    sim = simulate_trial("gen-corridor-2", "tour", ["odom-random"],
+                         sensors=replace(RobotSensors(sonar=None), laser=LASER_MODELS["urg-240"]))
+    log = to_log(sim)
+
+    def run(cls: type, **kw: Any) -> tuple[float, Mapping[str, Any]]:
+        p = replace(base_params(cls, None, cls.name), **kw)
+        r = run_mapper(log, Stage(cls.name, cls, p), 0)
+        return ate(r.output.trajectory, sim.truth).translation_m.rmse, r.output.info
+
+    return run
