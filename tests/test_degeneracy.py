@@ -107,3 +107,51 @@ def test_the_moments_kernel_matches_a_slow_reference() -> None:
     radius = rng.uniform(0.05, 0.4, pts.shape[0])
     got = neighbourhood_moments(pts[:, 0].copy(), pts[:, 1].copy(), radius, 4)
     np.testing.assert_allclose(got, _moments_reference(pts[:, 0], pts[:, 1], radius, 4), atol=1e-12)
+
+
+def _reference_normals(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The line normals and spreads written out in numpy, the way the kernel must compute them."""
+    from smokenav.algorithms import degeneracy as dg
+
+    x, y = points[:, 0], points[:, 1]
+    n = x.shape[0]
+    if n < dg.MIN_NEIGHBOURS:
+        return np.zeros((0, 2)), np.zeros(0)
+    step = float(np.median(np.abs(np.diff(np.arctan2(y, x)))))
+    radius = np.maximum(dg.NEIGHBOUR_RADIUS, dg.SPACINGS * np.hypot(x, y) * step)
+    rows = []
+    for i in range(n):
+        j = np.arange(max(0, i - dg.HALF_WINDOW), min(n, i + dg.HALF_WINDOW + 1))
+        dx, dy = x[j] - x[i], y[j] - y[i]
+        k = dx * dx + dy * dy <= radius[i] ** 2
+        c = float(k.sum())
+        if c < dg.MIN_NEIGHBOURS:
+            continue
+        mx, my = dx[k].sum() / c, dy[k].sum() / c
+        cxx, cxy, cyy = (dx[k] ** 2).sum() / c - mx * mx, (dx[k] * dy[k]).sum() / c - mx * my, (dy[k] ** 2).sum() / c - my * my
+        half, mean = 0.5 * (cxx - cyy), 0.5 * (cxx + cyy)
+        root = math.hypot(half, cxy)
+        major, minor = mean + root, max(mean - root, 0.0)
+        if major > 0.0 and minor <= dg.MAX_THICKNESS ** 2 * major:
+            th = 0.5 * math.atan2(2.0 * cxy, 2.0 * half) + 0.5 * math.pi
+            rows.append((math.cos(th), math.sin(th), math.sqrt(minor)))
+    a = np.array(rows).reshape(-1, 3)
+    return a[:, :2], a[:, 2]
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_normals_kernel_matches_the_numpy_reference(seed) -> None:
+    """Random scans, clutter and two noisy arcs: the same normals, spreads and count (to 1e-12)."""
+    from smokenav.algorithms.degeneracy import surface_normals
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 900))
+    a = np.sort(rng.uniform(-2.3, 2.3, n))
+    r = rng.uniform(0.3, 15.0, n) if seed % 2 else 2.0 + 0.02 * rng.standard_normal(n) + 1.5 * (a > 0)
+    pts = np.column_stack((r * np.cos(a), r * np.sin(a)))
+    got, spread = surface_normals(pts)
+    want, want_spread = _reference_normals(pts)
+    assert got.shape == want.shape
+    assert seed % 2 or got.shape[0] > 0, "the arcs' points have normals"
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    np.testing.assert_allclose(spread, want_spread, atol=1e-12)
