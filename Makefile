@@ -32,6 +32,7 @@ $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@echo "compiling the numba kernels into their cache (once; later runs load them)"
 	$(PY) -c "from smokenav.algorithms.kernels import warmup; warmup()"
+	$(PY) -c "from smokenav.diagnose.icp import warmup; warmup()"
 	@touch $@
 
 install: $(STAMP)

@@ -27,16 +27,18 @@ intervals) lowers the slope, so the statistic is a lower bound; it is floored at
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from smokenav.core.tracks import PoseTrack
 
 from .compare import Statistic, measure
+from .icp import icp as icp_points
 
 MAX_LAG_S = 0.5
 LAG_STEP_S = 0.002
@@ -61,31 +63,8 @@ class TimingDetail:
 def icp(a: NDArray[np.float64], b: NDArray[np.float64], match_m: float = 0.3
         ) -> tuple[float, float, float] | None:
     """Pose (x, y, theta) of point set ``b``'s frame in ``a``'s, by point-to-point ICP (Besl & McKay 1992) from
-    the identity with a match gate; None when too few points match."""
-    if a.shape[0] < 10 or b.shape[0] < 10:
-        return None
-    tree = cKDTree(a)
-    R = np.eye(2)
-    t = np.zeros(2)
-    for _ in range(ICP_ITERATIONS):
-        q = b @ R.T + t
-        d, j = tree.query(q, distance_upper_bound=match_m)
-        m = np.isfinite(d)
-        if m.sum() < 10:
-            return None
-        p, r = q[m], a[j[m]]
-        pc, rc = p.mean(0), r.mean(0)
-        H = (p - pc).T @ (r - rc)
-        U, _, Vt = np.linalg.svd(H)
-        dR = Vt.T @ U.T
-        if np.linalg.det(dR) < 0:
-            Vt[1] *= -1
-            dR = Vt.T @ U.T
-        R = dR @ R
-        t = dR @ t + (rc - dR @ pc)
-        if abs(math.atan2(dR[1, 0], dR[0, 0])) < 1e-6 and float(np.hypot(*(rc - dR @ pc))) < 1e-6:
-            break
-    return float(t[0]), float(t[1]), math.atan2(R[1, 0], R[0, 0])
+    the identity with a match gate (:func:`~.icp.icp`); None when too few points match."""
+    return icp_points(a, b, match_m, ICP_ITERATIONS)
 
 
 def icp_rotation(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
@@ -101,9 +80,29 @@ def scan_points(r: NDArray[np.float32], angles: NDArray[np.float64], range_max: 
 
 
 def scan_rotations(ranges: NDArray[np.float32], angles: NDArray[np.float64], range_max: float) -> NDArray[np.float64]:
-    """Heading change between consecutive scans (N-1,), from the scans alone."""
+    """Heading change between consecutive scans (N-1,), from the scans alone.
+
+    A diagnosis asks this of the same recorded scans once per twin it compares with them, so the last few
+    results are kept, keyed by a digest of the scans, their angles and the range limit."""
+    h = hashlib.blake2b(digest_size=16)
+    for a in (ranges, angles, np.float64(range_max)):
+        h.update(np.ascontiguousarray(a).tobytes())
+        h.update(str(np.asarray(a).shape).encode())
+    key = h.hexdigest()
+    hit = _ROTATIONS.get(key)
+    if hit is not None:
+        _ROTATIONS.move_to_end(key)
+        return hit.copy()
     pts = [scan_points(r, angles, range_max) for r in ranges]
-    return np.array([icp_rotation(pts[k], pts[k + 1]) for k in range(len(pts) - 1)])
+    out = np.array([icp_rotation(pts[k], pts[k + 1]) for k in range(len(pts) - 1)])
+    _ROTATIONS[key] = out.copy()
+    while len(_ROTATIONS) > ROTATIONS_KEPT:
+        _ROTATIONS.popitem(last=False)
+    return out
+
+
+ROTATIONS_KEPT = 4  # scan sets whose rotations are kept (the recorded log's, and its halves')
+_ROTATIONS: OrderedDict[str, NDArray[np.float64]] = OrderedDict()  # a memo of a pure function, not configuration
 
 
 def _lag_costs(stamps_ns: NDArray[np.int64], dth_scan: NDArray[np.float64], odom: PoseTrack
