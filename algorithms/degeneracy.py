@@ -71,6 +71,15 @@ def weak_axis_variance(d: Degeneracy, floor: float) -> float:
     return sigma * sigma / max(d.weak_points, 1e-12)
 
 
+def cell_variance(resolution: float) -> float:
+    """Variance (m²) of a grid matcher's position per axis where it has no covariance of its own (hector's
+    Gauss-Newton, gmapping's hill climbing): a uniform error over one cell, res² / 12. It is what such a match
+    teaches the learner of the odometry's noise with (:class:`~smokenav.algorithms.loopgate.LoopGate`); res²
+    itself is the learner's ``MAX_INFORMATIVE_VAR_T`` at 5 cm cells, and with the weak axis's share added no
+    position component would ever count, the noise left at its prior."""
+    return resolution ** 2 / 12.0
+
+
 def fusion_weight(var_match: float, var_odometry: float) -> float | None:
     """The match's weight along the weak axis against the odometry, by their variances; None where the match
     is at least as precise as ``MATCH_WEIGHT_KEPT`` makes it worth keeping as it is."""

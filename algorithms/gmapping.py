@@ -32,7 +32,8 @@ from smokenav.core.trajectory import Trajectory2D
 
 from . import kernels
 from .api import MapperOutput, SensorSetup
-from .degeneracy import MATCH_VAR_R, PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
+from .degeneracy import (MATCH_VAR_R, PRIOR_VAR_T, along_axis, cell_variance, degeneracy, fusion_weight,
+                         weak_axis_variance)
 from .kernels.gmatch import match_particles, optimize, proposal
 from .kernels.gridmap import crop_box
 from .kernels.sharedgrid import TILE, UNIT, TilePool, occupancy_image, register_scan
@@ -347,8 +348,9 @@ class GmappingMapper:
                 ps.weight[i] += logeta
                 ps.weight_sum[i] += logeta
         if p.weakAxisFusion:  # the raw match, not the fused one: fused, it would learn its own prediction back
-            self.odometry_noise.add(se2_between(ps.at_update[estimate], matched), np.diag([res * res, res * res,
-                                    MATCH_VAR_R]), acc, weak)
+            mv = cell_variance(res)  # the match's position variance, one cell's (res^2 taught nothing)
+            self.odometry_noise.add(se2_between(ps.at_update[estimate], matched), np.diag([mv, mv, MATCH_VAR_R]),
+                                    acc, weak)
         for i in range(self._P):
             ps.poses[i, 2] = math.atan2(math.sin(ps.poses[i, 2]), math.cos(ps.poses[i, 2]))
         # normalised weights with gmapping's gain, N_eff, adaptive resampling
@@ -432,9 +434,11 @@ class GmappingMapper:
         b = self._best()
         traj = self.poses.trajectory(self._path(b))
         online = Trajectory2D(np.array(self.online_stamps, np.int64), np.array(self.online).reshape(-1, 3))
-        return MapperOutput(self._grid(b), traj, self.updates,
-                            {"updates": self.updates, "resamplings": self.resamplings,
-                             "tiles": self.pool.capacity, "tile_pool_mb": self.pool.bytes() / 2**20,
-                             "tiles_peak": self.tiles_peak, "degenerate_updates": self.degenerate_updates,
-                             "tiles_peak_mb": self.tiles_peak * self.pool.bytes() / self.pool.capacity / 2**20},
-                            extra_trajectories={"online": online})
+        info: dict[str, Any] = {"updates": self.updates, "resamplings": self.resamplings,
+                                "tiles": self.pool.capacity, "tile_pool_mb": self.pool.bytes() / 2**20,
+                                "tiles_peak": self.tiles_peak, "degenerate_updates": self.degenerate_updates,
+                                "tiles_peak_mb": self.tiles_peak * self.pool.bytes() / self.pool.capacity / 2**20}
+        noise = self.odometry_noise.noise() if self.p.weakAxisFusion else None
+        if noise is not None:  # what the fusion learned of the odometry (the loop gate's form, as karto's run.json)
+            info["odometry_noise"] = noise.summary()
+        return MapperOutput(self._grid(b), traj, self.updates, info, extra_trajectories={"online": online})

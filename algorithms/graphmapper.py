@@ -251,7 +251,6 @@ class GraphMapper:
                 "backend_runs": [list(r) for r in self.backend_runs]}
         noise = self.front.gate.noise()
         if noise is not None:  # what the front end learned of the odometry (loop gate, weak-axis fusion)
-            info["odometry_noise"] = {"sigma_t_per_unit": math.sqrt(noise.var_t), "sigma_r_per_unit": math.sqrt(noise.var_r),
-                                      "bias_per_unit": [float(b) for b in noise.bias], "samples": noise.samples}
+            info["odometry_noise"] = noise.summary()
         return MapperOutput(grid.to_occupancy(), self.poses.trajectory(g.poses), len(g), info,
                             {"online": online})

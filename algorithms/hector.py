@@ -40,7 +40,8 @@ from smokenav.core.log import Frame
 from . import kernels
 from .api import MapperOutput, SensorSetup
 from .beams import BeamProjector
-from .degeneracy import MATCH_VAR_R, PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
+from .degeneracy import (MATCH_VAR_R, PRIOR_VAR_T, along_axis, cell_variance, degeneracy, fusion_weight,
+                         weak_axis_variance)
 from .kernels import MapPyramid, UpdateModel, gauss_newton_pyramid
 from .loopgate import LoopGate, OdometryNoise, motion_units
 from .params import param, validate
@@ -160,11 +161,9 @@ class HectorMapper:
         a component the match does not resolve out of it."""
         prev = self._analysed
         if prev is not None and odometry is not None and prev[1] is not None and self._weak is not None:
-            # the match's position variance: a uniform error over one cell of the finest level (res^2 / 12). res^2
-            # itself is the loop gate's MAX_INFORMATIVE_VAR_T at 5 cm cells, and with the weak axis's share added no
-            # component would ever teach anything: the noise stayed at its prior (on the development worlds, the
-            # corridors' ATE 0.28-0.54 m with the prior, 0.02-0.10 m learned)
-            mv = self.p.map_resolution ** 2 / 12.0
+            # the match's position variance, one cell's (with res^2 the noise stayed at its prior: on the
+            # development worlds, the corridors' ATE 0.28-0.54 m with the prior, 0.02-0.10 m learned)
+            mv = cell_variance(self.p.map_resolution)
             self.odometry_noise.add(prev[0].between(matched).as_array(), np.diag([mv, mv, MATCH_VAR_R]),
                                     prev[1].between(odometry).as_array(), self._weak)
             self._noise = self.odometry_noise.noise()
@@ -188,7 +187,5 @@ class HectorMapper:
         info: dict[str, Any] = {"map_updates": self.map_updates, "degenerate_scans": self.degenerate_scans}
         noise = self._noise
         if noise is not None:  # what the fusion learned of the odometry (the loop gate's form, as karto's run.json)
-            info["odometry_noise"] = {"sigma_t_per_unit": math.sqrt(noise.var_t),
-                                      "sigma_r_per_unit": math.sqrt(noise.var_r),
-                                      "bias_per_unit": [float(b) for b in noise.bias], "samples": noise.samples}
+            info["odometry_noise"] = noise.summary()
         return MapperOutput(self.maps[0].to_occupancy(), self.track.trajectory(), len(self.track.keys), info)

@@ -72,6 +72,11 @@ class OdometryNoise:
     bias: NDArray[np.float64]  # mean residual (x, y, theta) per unit: the systematic part
     samples: int
 
+    def summary(self) -> dict[str, float | int | list[float]]:
+        """The model as a mapper's ``run.json`` reports it: σ per unit of motion, the bias, the samples."""
+        return {"sigma_t_per_unit": math.sqrt(self.var_t), "sigma_r_per_unit": math.sqrt(self.var_r),
+                "bias_per_unit": [float(b) for b in self.bias], "samples": self.samples}
+
 
 def motion_units(o: NDArray[np.float64]) -> float:
     """An increment's motion in m + rad, floored at MIN_MOTION: the unit its noise grows with."""
