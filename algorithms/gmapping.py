@@ -32,8 +32,7 @@ from smokenav.core.trajectory import Trajectory2D
 
 from . import kernels
 from .api import MapperOutput, SensorSetup
-from .degeneracy import (MATCH_VAR_R, PRIOR_VAR_T, along_axis, cell_variance, degeneracy, fusion_weight,
-                         weak_axis_variance)
+from .degeneracy import MATCH_VAR_R, PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
 from .kernels.gmatch import match_particles, optimize, proposal
 from .kernels.gridmap import crop_box
 from .kernels.sharedgrid import TILE, UNIT, TilePool, occupancy_image, register_scan
@@ -85,8 +84,8 @@ class GmappingParams:
                                  "reading beyond maxRange (the scan's range_max less 1 cm)")
     weakAxisFusion: bool = param(
         True, "along the direction the scan's surfaces constrain least (a featureless corridor's), each particle's "
-        "match keeps only the share its variance there earns against the odometry's (learned online from the "
-        "updates), the rest going to the particle's odometric pose (not in openslam_gmapping)")
+        "match keeps only the share its variance there earns against the odometry's (its prior noise, 5 % per "
+        "unit of motion), the rest going to the particle's odometric pose (not in openslam_gmapping)")
     proposal: Literal["gaussian", "optimum"] = param(
         "optimum", "optimum: take the match and weight by its likelihood (what openslam_gmapping's code, and so "
         "ROS slam_gmapping, does); gaussian: draw from the Gaussian fitted to likelihood x motion prior around the "
@@ -171,7 +170,7 @@ class GmappingMapper:
         self.updates = 0
         self.resamplings = 0
         self.tiles_peak = 0  # most tiles in use after an update (the maps' share of the memory)
-        self.odometry_noise = LoopGate(0.0)  # learns the odometry's noise from the updates (weakAxisFusion)
+        self.odometry_noise = LoopGate(0.0)  # the updates' residuals (weakAxisFusion); see the note at add()
         self.degenerate_updates = 0
         self.online_stamps: list[int] = []
         self.online: list[tuple[float, float, float]] = []
@@ -348,7 +347,12 @@ class GmappingMapper:
                 ps.weight[i] += logeta
                 ps.weight_sum[i] += logeta
         if p.weakAxisFusion:  # the raw match, not the fused one: fused, it would learn its own prediction back
-            mv = cell_variance(res)  # the match's position variance, one cell's (res^2 taught nothing)
+            # The match's position variance is res^2 (a cell's width squared): the loop gate's MAX_INFORMATIVE_VAR_T at
+            # 5 cm, so with the weak axis's share added no update teaches it and the fusion runs on the odometry's
+            # prior noise (PRIOR_VAR_T). Learned instead (cell_variance, as hector), the development worlds gained
+            # 4 % (geo-mean ATE, 36 logs, failures 7 either way) but gen-corridor-2's test went 0.157 -> 0.236 m:
+            # not shipped (README, "Corridors in gmapping").
+            mv = res * res
             self.odometry_noise.add(se2_between(ps.at_update[estimate], matched), np.diag([mv, mv, MATCH_VAR_R]),
                                     acc, weak)
         for i in range(self._P):

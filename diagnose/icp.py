@@ -68,8 +68,12 @@ def icp_kernel(a: NDArray[np.float64], b: NDArray[np.float64], match_m: float, i
             qx = R[0, 0] * b[i, 0] + R[0, 1] * b[i, 1] + t[0]
             qy = R[1, 0] * b[i, 0] + R[1, 1] * b[i, 1] + t[1]
             pair[i] = -1
-            gx = int(math.floor((qx - x0) / match_m))
-            gy = int(math.floor((qy - y0) / match_m))
+            fx = (qx - x0) / match_m
+            fy = (qy - y0) / match_m
+            if not (-1.0 <= fx <= nx + 1.0 and -1.0 <= fy <= ny + 1.0):  # off the grid (or NaN): no neighbour
+                continue
+            gx = int(math.floor(fx))
+            gy = int(math.floor(fy))
             best = gate2
             for cx in range(max(gx - 1, 0), min(gx + 2, nx)):
                 for cy in range(max(gy - 1, 0), min(gy + 2, ny)):
