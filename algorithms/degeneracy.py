@@ -73,10 +73,10 @@ def weak_axis_variance(d: Degeneracy, floor: float) -> float:
 
 def cell_variance(resolution: float) -> float:
     """Variance (m²) of a grid matcher's position per axis where it has no covariance of its own (hector's
-    Gauss-Newton, gmapping's hill climbing): a uniform error over one cell, res² / 12. It is what such a match
-    teaches the learner of the odometry's noise with (:class:`~smokenav.algorithms.loopgate.LoopGate`); res²
-    itself is the learner's ``MAX_INFORMATIVE_VAR_T`` at 5 cm cells, and with the weak axis's share added no
-    position component would ever count, the noise left at its prior."""
+    Gauss-Newton): a uniform error over one cell, res² / 12. It is what such a match teaches the learner of the
+    odometry's noise with (:class:`~smokenav.algorithms.loopgate.LoopGate`); res² itself is the learner's
+    ``MAX_INFORMATIVE_VAR_T`` at 5 cm cells, and with the weak axis's share added no position component would
+    ever count, the noise left at its prior (which gmapping keeps on purpose: see its ``add`` call)."""
     return resolution ** 2 / 12.0
 
 
