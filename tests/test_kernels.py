@@ -273,6 +273,14 @@ def test_a_cold_numba_cache_is_detected(tmp_path, monkeypatch) -> None:
     shutil.copytree(Path(kernels.__file__).parent, copy, ignore=shutil.ignore_patterns("__pycache__"))
     monkeypatch.setattr(kernels, "__file__", str(copy / "__init__.py"))
     assert not cache_is_warm()  # no cache beside these sources
+    # numba stamps its cache with the source's content: a newer file of the same text is warm, an edit is not
+    shutil.copytree(Path(kernels.warmup.__code__.co_filename).parent / "__pycache__", copy / "__pycache__")
+    for src in copy.glob("*.py"):
+        src.touch()
+    assert cache_is_warm()
+    src = copy / "raytrace.py"
+    src.write_text(src.read_text() + "\n# edited\n")
+    assert not cache_is_warm()
 
 
 @given(seed=st.integers(0, 2**16), weighted=st.booleans())

@@ -7,6 +7,8 @@
 * :mod:`.gridmap`: a log-odds grid that grows as the robot explores, and a multi-resolution pyramid.
 """
 
+from pathlib import Path
+
 from .fields import distance_map, likelihood_field
 from .gridmap import GridMap, GrowingGrid, MapPyramid, UpdateModel
 from .lookup import bilinear_prob, gauss_newton_match, gauss_newton_pyramid
@@ -28,10 +30,9 @@ __all__ = [
 
 
 def cache_is_warm() -> bool:
-    """Whether numba's on-disk cache holds every kernel module here, newer than its source (else the next
+    """Whether numba's on-disk cache holds every kernel module here as its source now reads (else the next
     :func:`warmup` compiles, which takes tens of seconds)."""
     import re
-    from pathlib import Path
 
     here = Path(__file__).parent
     cache = here / "__pycache__"
@@ -39,9 +40,28 @@ def cache_is_warm() -> bool:
         if not re.search(r"^@njit", src.read_text(errors="replace"), flags=re.M):
             continue
         index = list(cache.glob(f"{src.stem}.*.nbi")) if cache.is_dir() else []
-        if not index or max(f.stat().st_mtime for f in index) < src.stat().st_mtime:
+        if not any(_index_is_current(f, src) for f in index):
             return False
     return True
+
+
+def _index_is_current(index: Path, src: Path) -> bool:
+    """Whether a numba cache index was written by this numba for the source as it now reads: numba stamps an
+    index with the SHA-256 of the source file's content (a checkout or ``touch`` that keeps it does not make it
+    stale); an index that cannot be read counts as current when it is newer than the source."""
+    import hashlib
+    import pickle
+
+    import numba
+
+    try:
+        with index.open("rb") as f:
+            if pickle.load(f) != numba.__version__:
+                return False
+            stamp = pickle.loads(f.read())[0]
+        return bool(stamp == hashlib.sha256(src.read_bytes()).digest())
+    except Exception:  # another numba's layout: fall back on the files' times
+        return index.stat().st_mtime >= src.stat().st_mtime
 
 
 def warmup() -> None:

@@ -50,6 +50,8 @@ def _set(lo: NDArray[np.float32], prob: NDArray[np.float32], r: int, c: int, v: 
 def _ray(lo: NDArray[np.float32], prob: NDArray[np.float32], mark: NDArray[np.int32], free_tag: int,
          r0: int, c0: int, r1: int, c1: int, include_end: bool,
          l_free: float, l_min: float) -> None:
+    # the cells of line_cells, walked incrementally: along the major axis one cell a step, the minor
+    # coordinate floor(m0 + k * dm / big + 1/2) kept as a quotient and a remainder of 2 * big (no division)
     h, w = lo.shape
     dr = r1 - r0
     dc = c1 - c0
@@ -57,13 +59,36 @@ def _ray(lo: NDArray[np.float32], prob: NDArray[np.float32], mark: NDArray[np.in
     adc = abs(dc)
     steps = max(adr, adc)
     last = steps if include_end else steps - 1
-    for k in range(last + 1):
-        if adc >= adr:
-            c = c0 + (k if dc >= 0 else -k)
-            r = _minor(r0, dr, adc, k) if adc > 0 else r0
+    if last < 0:
+        return
+    col_major = adc >= adr
+    big = adc if col_major else adr
+    dm = dr if col_major else dc
+    step = (1 if dc >= 0 else -1) if col_major else (1 if dr >= 0 else -1)
+    den = 2 * big
+    rem = big  # the numerator 2 * k * dm + big at k = 0, less q * den
+    q = 0
+    if den > 0 and rem >= den:  # big = 0 only for a ray of one cell
+        q = 1
+        rem -= den
+    two_dm = 2 * dm
+    a = c0 if col_major else r0  # major coordinate
+    m0 = r0 if col_major else c0
+    for _k in range(last + 1):
+        if col_major:
+            c = a
+            r = m0 + q
         else:
-            r = r0 + (k if dr >= 0 else -k)
-            c = _minor(c0, dc, adr, k)
+            r = a
+            c = m0 + q
+        a += step
+        rem += two_dm
+        if rem >= den:
+            rem -= den
+            q += 1
+        elif rem < 0:
+            rem += den
+            q -= 1
         if r < 0 or r >= h or c < 0 or c >= w:
             continue
         if mark[r, c] >= free_tag:
