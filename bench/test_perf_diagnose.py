@@ -6,8 +6,9 @@ twin, statistics, mappers on log and twin, report): against its world with the d
 karto), and with no ground truth at all (the estimate adds the candidates' runs). Both include the fitting:
 every candidate's twin, the leader's refinement by simulation, the stepwise set with its Shapley subsets and
 the mappers rerun with the top effect and with the set. The budget is fifteen minutes of wall time on the
-2-core machine (issue 14); the set must hold the odometry error, and against the world the latency (a
-time offset) too: without ground truth, the second estimate's spread widens the lag beyond significance.
+2-core machine (issue 14); the set must hold both, the odometry error and the latency (a time offset), with
+ground truth and without. Without it, the estimated path runs on the scans' clock, and until the odometry was
+read a lag earlier against it the lag scored as odometry noise and the set was ``odom-random`` alone.
 """
 
 from __future__ import annotations
@@ -55,9 +56,7 @@ def test_diagnose_a_three_minute_log(benchmark, tmp_path: Path, reference: str) 
 
     wall = benchmark.pedantic(go, rounds=1, iterations=1)
     benchmark.extra_info["effects"] = found
-    assert "odom-systematic" in found, found
-    if reference == "world":  # without ground truth the estimate's spread hides a 0.05 s lag (measured: not found)
-        assert "time-offset" in found, found
+    assert "odom-systematic" in found and "time-offset" in found, found
     benchmark.extra_info["log_s"] = log.duration_s
     assert log.duration_s >= 175.0
     assert wall <= BUDGET_S, f"diagnose took {wall:.0f} s on a {log.duration_s:.0f} s log (budget {BUDGET_S:.0f} s)"

@@ -215,7 +215,9 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
     if ref.estimate is not None:
         # the reference is an estimate: give the twin's odometry the same mapper's errors (its run on the twin)
         est_twin = twin_runs.get(ref.estimate.mapper) or run(twin_log, ref.estimate.mapper, seed)
-        o_stats, o_detail = odometry_against(log, w.twin, est_twin.output.trajectory, seed, twin_log)
+        # the estimate is on the scans' clock: a significant lag is taken out of the odometry's comparison with it
+        o_stats, o_detail = odometry_against(log, w.twin, est_twin.output.trajectory, seed, twin_log,
+                                             lag_s=w.lag_compensated_s)
         w = replace(w, statistics=tuple(s for s in w.statistics if s.stage != "odometry") + tuple(o_stats),
                     odometry=o_detail)
     if ref.estimate is not None and len(ref.estimate.consistency) > 1:

@@ -73,12 +73,22 @@ def shifted(path: Trajectory2D, lag_s: float) -> Trajectory2D:
 
 
 def odometry_against(log: Log, twin: SimLog, twin_reference: Trajectory2D | None, seed: int,
-                     twin_log: Log | None = None) -> tuple[list[Statistic], OdometryDetail | None]:
+                     twin_log: Log | None = None, lag_s: float = 0.0) -> tuple[list[Statistic], OdometryDetail | None]:
     """Odometry of the log against the reference path, and of the twin against ``twin_reference``: the twin's
     true path (None) when the reference is a truth, or the estimating mapper's path on the twin when the
     reference is itself an estimate, so that both carry the same mapper's errors. Segment increments do not
-    depend on the frame, so the paths need no alignment."""
-    odo_r, ok_r, _ = log.odometry_at_scans()
+    depend on the frame, so the paths need no alignment.
+
+    ``lag_s`` is how late the reference's clock runs behind the odometry's: a path estimated from the scans is
+    on the scan clock, so with scans stamped ``lag_s`` late its pose at stamp t is the odometry's at t - lag_s,
+    and the log's odometry is read there. Uncompensated, the lag reads as odometry noise (the odometry leads
+    the path by the distance and turn of lag_s, which vary with the speed) that no odometry effect is."""
+    if lag_s != 0.0 and log.odometry is not None:
+        odo_r, ok_r, _ = log.odometry.interpolate(
+            log.scan_stamps_ns - round(lag_s * 1e9),
+            max_extrapolation_ns=int(log.options.max_odom_extrapolation_s * 1e9))
+    else:
+        odo_r, ok_r, _ = log.odometry_at_scans()
     tlog = twin_log if twin_log is not None else to_log(twin)
     odo_t, ok_t, _ = tlog.odometry_at_scans()
     stamps = np.array([s.stamp_ns for s in twin.scans], dtype=np.int64)

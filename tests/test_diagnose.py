@@ -257,6 +257,11 @@ def test_without_ground_truth_the_estimate_is_named_and_its_uncertainty_given() 
     lag = next(s for s in obj["stages"][0]["statistics"] if s["name"] == "scan-odometry lag")
     assert lag["difference"] == pytest.approx(0.12, abs=0.03)
     assert lag["reference_spread"] is not None
+    # the estimate is on the scans' clock: read against it without taking the lag out, the odometry (ideal here)
+    # led it by 0.12 s of motion, which scored as rotation noise (8.3 for a 0.05 s lag) and named odom-random
+    odo = next(st for st in obj["stages"] if st["name"] == "odometry")
+    assert not odo["significant"], [(s["name"], s["score"]) for s in odo["statistics"]]
+    assert obj["effects"][0]["name"] == "time-offset"
 
 
 def test_a_ros2_log_gets_a_ros2_twin(tmp_path) -> None:
