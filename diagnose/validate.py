@@ -254,9 +254,13 @@ def run_pair_case(c: Case, duration_s: float, world_model: str = "segments", ref
 
 
 def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_model: str = "segments",
-                   refine_top: int = 1) -> dict[str, object]:
+                   refine_top: int = 1, reference: str = "truth") -> dict[str, object]:
     """The case diagnosed blind: the effect ranked first, its parameter errors, and the gap each mapper's ATE
-    has between the log and the ideal twin, before and with the top effect in the twin."""
+    has between the log and the ideal twin, before and with the top effect in the twin.
+
+    With ``reference="estimate"`` the diagnoser is given neither the world nor the path, as on a real log
+    without ground truth (:func:`~.diagnosis.diagnose` estimates both); the gaps are then left out, since an
+    ATE against the estimate is not the mapper's error."""
     from .gap import mapper_gaps
     from .twin import build_twin
     from .which import rank
@@ -267,9 +271,20 @@ def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_m
     sensors = replace(RobotSensors(sonar=None), laser=LASER_MODELS[c.laser])
     sim = simulate(sc.world, motion, (), SimConfig(sensors, (parse_effect(c.effect),), c.seed))
     log = to_log(sim)
-    world = GridWorld(c.world, sc.world.ground_truth_map(0.05)) if world_model == "grid" else sc.world
-    w = where(log, world, sim.truth, seed=0)
-    ranked = rank(log, world, sim.truth, w, seed=0, refine_top=refine_top)
+    if reference == "estimate":
+        from smokenav.core.log import Log
+
+        from .diagnosis import diagnose
+
+        blind = Log(log.source, format=log.format, odometry=log.odometry, odometry_source=log.odometry_source,
+                    laser_mount=log.laser_mount, laser_mount_source=log.laser_mount_source)
+        d = diagnose(blind, mappers=(), refine_top=refine_top)
+        w, ranked, mappers = d.where, list(d.effects), ()
+        world = None
+    else:
+        world = GridWorld(c.world, sc.world.ground_truth_map(0.05)) if world_model == "grid" else sc.world
+        w = where(log, world, sim.truth, seed=0)
+        ranked = rank(log, world, sim.truth, w, seed=0, refine_top=refine_top)
     want = WHICH_NAMES[c.effect.partition(":")[0]]
     key = EFFECT_KEY.get(c.effect.partition(":")[0])
     observable = key is None or any(s.name == key and math.isfinite(s.difference) for s in w.statistics)
@@ -280,7 +295,7 @@ def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_m
                               "param_error": errs, "share": ranked[0].share if ranked else 0.0,
                               "refined": ranked[0].refinement is not None if ranked else False,
                               "observable": observable}
-    if mappers and top is not None:
+    if mappers and top is not None and world is not None:
         twin_log = to_log(w.twin)
         runs: dict = {}
         gt = sc.world.ground_truth_map()

@@ -82,6 +82,7 @@ def test_validation_runs_blind_cases_resumes_and_reaches_the_report(tmp_path: Pa
     (["--effects", "gremlins"], "gremlins"),
     (["--mappers", "no-such-mapper"], "no-such-mapper"),
     (["--refine", "-1"], "--refine"),
+    (["--kind", "pairs", "--reference", "estimate"], "--reference estimate"),
 ])
 def test_validation_refuses_bad_options_in_one_line(tmp_path: Path, args: list[str], needle: str) -> None:
     p = _cli("diagnose-validate", *args, "-o", str(tmp_path / "v"))

@@ -39,6 +39,10 @@ def register(sub: Any) -> None:
     p.add_argument("--effects", default="", metavar="A,B", help="which: only these effects (default all)")
     p.add_argument("--refine", type=int, default=1, metavar="N", help="which, pairs: effects refined by "
                    "simulation per case (default 1, as smokenav diagnose; 0: the direct estimates)")
+    p.add_argument("--reference", choices=("truth", "estimate"), default="truth",
+                   help="which: diagnose against the case's world and true path (default), or with neither, as "
+                   "a real log without ground truth (the diagnoser estimates both with karto and gmapping; no "
+                   "gaps are reported)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="cases run at once (default: cores)")
     p.add_argument("--json", action="store_true", help="print summary.json as one line")
     p.set_defaults(func=_validate)
@@ -48,7 +52,9 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
     return {"kind": args.kind, "trials": args.trials, "seed": args.seed, "duration_s": args.duration,
             "world_model": args.world_model, "mappers": args.mappers if args.kind == "which" else "",
             "effects": args.effects if args.kind == "which" else "",
-            "refine": args.refine if args.kind != "stages" else 0}
+            "refine": args.refine if args.kind != "stages" else 0,
+            # only when not the default, so that a folder validated before the option resumes
+            **({"reference": args.reference} if args.kind == "which" and args.reference != "truth" else {})}
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -62,6 +68,8 @@ def _check(args: argparse.Namespace) -> None:
         raise UsageError(f"--refine {args.refine}: must be 0 or more")
     if args.jobs < 1:
         raise UsageError(f"--jobs {args.jobs}: must be at least 1")
+    if args.reference != "truth" and args.kind != "which":
+        raise UsageError(f"--reference {args.reference}: only with --kind which")
     for e in (x for x in args.effects.split(",") if x):
         if e not in WHICH_NAMES:
             raise UsageError(f"--effects: {e!r} is not one of {', '.join(WHICH_NAMES)}")
@@ -97,12 +105,12 @@ def _init_worker(parent: int) -> None:
     die_with_parent(parent)
 
 
-def _run(kind: str, case: Any, duration: float, mappers: tuple[str, ...], world_model: str, refine: int
-         ) -> dict[str, Any]:
+def _run(kind: str, case: Any, duration: float, mappers: tuple[str, ...], world_model: str, refine: int,
+         reference: str = "truth") -> dict[str, Any]:
     from smokenav.diagnose.validate import run_case, run_pair_case, run_which_case
 
     if kind == "which":
-        return run_which_case(case, duration, mappers, world_model, refine)
+        return run_which_case(case, duration, mappers, world_model, refine, reference)
     if kind == "pairs":
         return run_pair_case(case, duration, world_model, refine)
     return run_case(case, world_model, duration)
@@ -152,7 +160,8 @@ def _validate(args: argparse.Namespace) -> int:
         with open(rows_file, "a", encoding="utf-8") as sink, ProcessPoolExecutor(
                 max_workers=min(args.jobs, len(todo)), initializer=_init_worker, initargs=(os.getpid(),)) as pool:
             pending: set[Future[dict[str, Any]]] = {
-                pool.submit(_run, args.kind, c, args.duration, mappers, args.world_model, args.refine) for c in todo}
+                pool.submit(_run, args.kind, c, args.duration, mappers, args.world_model, args.refine,
+                            args.reference) for c in todo}
             try:
                 while pending:
                     finished, pending = wait(pending, return_when=FIRST_COMPLETED)
