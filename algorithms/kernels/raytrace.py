@@ -35,6 +35,18 @@ def _minor(m0: int, dm: int, big: int, k: int) -> int:
     return m0 + q
 
 
+@njit(cache=True, inline="always")
+def minor_step(rem: int, q: int, two_dm: int, den: int) -> tuple[int, int]:
+    # one major-axis step of the incremental walk: the minor coordinate's quotient q and remainder rem of
+    # 2 * big (den), the numerator growing by 2 * dm (|2 dm| <= den, so at most one carry)
+    rem += two_dm
+    if rem >= den:
+        return rem - den, q + 1
+    if rem < 0:
+        return rem + den, q - 1
+    return rem, q
+
+
 _ONE = np.float32(1.0)
 
 
@@ -82,13 +94,7 @@ def _ray(lo: NDArray[np.float32], prob: NDArray[np.float32], mark: NDArray[np.in
             r = a
             c = m0 + q
         a += step
-        rem += two_dm
-        if rem >= den:
-            rem -= den
-            q += 1
-        elif rem < 0:
-            rem += den
-            q -= 1
+        rem, q = minor_step(rem, q, two_dm, den)
         if r < 0 or r >= h or c < 0 or c >= w:
             continue
         if mark[r, c] >= free_tag:

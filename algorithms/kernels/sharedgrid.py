@@ -24,6 +24,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from .raytrace import minor_step
+
 TILE_SHIFT = 3
 TILE = 1 << TILE_SHIFT  # cells per tile side: 8 (thin beams touch few cells of each tile they cross)
 TILE_MASK = TILE - 1
@@ -148,13 +150,7 @@ def register_scan(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[
         hit_i = hit[i]
         for k in range(steps + 1):
             if k > 0:
-                rem += d2
-                if rem >= a2:
-                    rem -= a2
-                    q += 1
-                elif rem < 0:
-                    rem += a2
-                    q -= 1
+                rem, q = minor_step(rem, q, d2, a2)
             if major_c:
                 c = c0 + k * step
                 r = r0 + q
