@@ -14,17 +14,19 @@ from typing import Any
 
 from smokenav.datasets.sim.effects import Effect, parse_effect
 from smokenav.datasets.sim.gridworld import GridWorld
-from smokenav.datasets.sim.simulate import to_log
+from smokenav.datasets.sim.simulate import SimLog, to_log
 from smokenav.metrics.relations import RelationNoise, relation_noise, with_noise
 
+from smokenav.core.errors import SmokenavError
 from smokenav.core.log import Log
+from smokenav.core.trajectory import Trajectory2D
 
 from .gap import MapperGap, mapper_gaps, run
 from .reference import CANDIDATES, Reference, resolve
 from .select import EffectSet, select
 from .twin import build_twin
 from .verdict import verdict
-from .where import STAMP_STATISTICS, Where, odometry_against, where
+from .where import STAMP_STATISTICS, Restate, Where, odometry_against, where
 from .which import Ranked, rank
 
 SCHEMA = "smokenav.diagnosis"
@@ -176,6 +178,26 @@ def _with_estimate_spread(log: Log, w: Where, ref: Reference, seed: int, say: Ca
     return replace(w, statistics=stats)
 
 
+def _as_the_log(mapper: str, on_twin: Trajectory2D, seed: int) -> Restate:
+    """Without ground truth the log's odometry is scored against the estimating mapper's path on it, and the
+    twin's against that mapper's path on the twin (``on_twin``). An effected twin is scored the same way:
+    against the mapper's path on it. An effect that makes the mapper's path worse (range noise, a mount offset)
+    then shows in the odometry statistics of its twin as it did in the log's, rather than leaving them to an
+    odometry effect (measured against its true path, a range-noise twin's odometry is perfect)."""
+
+    def restate(effected: SimLog, w2: Where) -> Where:
+        elog = to_log(effected)
+        try:
+            est = run(elog, mapper, seed).output.trajectory
+        except SmokenavError:  # the mapper failed on this twin: its odometry is scored against its true path
+            return w2
+        o, detail = odometry_against(elog, w2.twin, on_twin, seed, lag_s=w2.lag_compensated_s, reference=est)
+        return replace(w2, statistics=tuple(s for s in w2.statistics if s.stage != "odometry") + tuple(o),
+                       odometry=detail)
+
+    return restate
+
+
 def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None, truth: Path | None = None,
              mappers: Sequence[str] = DEFAULT_MAPPERS, relations: Path | None = None, seed: int = 0,
              progress: Callable[[str], None] | None = None, candidates: Sequence[str] = CANDIDATES,
@@ -212,6 +234,7 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
                        else w.twin.world.ground_truth_map(0.05), rel, twin_rel, seed, runs, say,
                        prefer=("relations_m", "ate_m", "knn_cells") if truth_traj is None else
                        ("ate_m", "relations_m", "knn_cells"), twin_runs=twin_runs)
+    restate: Restate | None = None
     if ref.estimate is not None:
         # the reference is an estimate: give the twin's odometry the same mapper's errors (its run on the twin)
         est_twin = twin_runs.get(ref.estimate.mapper) or run(twin_log, ref.estimate.mapper, seed)
@@ -220,13 +243,14 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
                                              lag_s=w.lag_compensated_s)
         w = replace(w, statistics=tuple(s for s in w.statistics if s.stage != "odometry") + tuple(o_stats),
                     odometry=o_detail)
+        restate = _as_the_log(ref.estimate.mapper, est_twin.output.trajectory, seed)
     if ref.estimate is not None and len(ref.estimate.consistency) > 1:
         w = _with_estimate_spread(log, w, ref, seed, say)
     ranked = w.stage_scores()
     effects: tuple[Ranked, ...] = ()
     if not given_effects:
         say("which effect")
-        effects = tuple(rank(log, ref.world, ref.path, w, seed, say, refine_top=refine_top))
+        effects = tuple(rank(log, ref.world, ref.path, w, seed, say, refine_top=refine_top, restate=restate))
     after: list[MapperGap] = []
     after_all: list[MapperGap] = []
     chosen: EffectSet | None = None
@@ -245,7 +269,7 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
         top = effects[0]
         lines.append(f"which: {top.candidate.spec} explains {top.share:.0%} of the discrepancy")
         say("a set of effects")
-        chosen = select(log, ref.world, ref.path, w, effects, seed, say)
+        chosen = select(log, ref.world, ref.path, w, effects, seed, say, restate=restate)
         if len(chosen.members) > 1:
             lines.append("together: " + " + ".join(chosen.specs) + f" explain {chosen.share:.0%} (Shapley: "
                          + ", ".join(f"{c.name} {v / chosen.discrepancy_before:.0%}"

@@ -26,7 +26,7 @@ from smokenav.datasets.sim.world import World
 from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
 
-from .where import Where, where
+from .where import Restate, Where, where
 from .which import Candidate, Ranked, discrepancy, remaining
 
 MIN_GAIN = 3.0
@@ -63,8 +63,10 @@ class EffectSet:
 
 
 def select(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, ranked: Sequence[Ranked],
-           seed: int = 0, progress: Callable[[str], None] | None = None) -> EffectSet:
-    """Select a set of the ``ranked`` candidates and share the discrepancy among its members."""
+           seed: int = 0, progress: Callable[[str], None] | None = None, restate: Restate | None = None
+           ) -> EffectSet:
+    """Select a set of the ``ranked`` candidates and share the discrepancy among its members (each set's twin
+    measured as the log was: ``restate``, as in :func:`~.which.rank`)."""
     from smokenav.datasets.sim.simulate import to_log
 
     from .twin import build_twin
@@ -84,9 +86,10 @@ def select(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, ran
             say(f"twin with {' + '.join(sorted(names))}")
             effects = tuple(by_name[n].effect() for n in sorted(names))
             twin, _ = build_twin(log, world, path, effects, seed=seed + 1)
-            left[names] = remaining(w.statistics, where(to_log(twin), world, path, seed=seed,
-                                                        calibrate=False).statistics,
-                                    any(e.changes_scan_clock() for e in effects))
+            w2 = where(to_log(twin), world, path, seed=seed, calibrate=False)
+            if restate is not None:
+                w2 = restate(twin, w2)
+            left[names] = remaining(w.statistics, w2.statistics, any(e.changes_scan_clock() for e in effects))
         return left[names]
 
     steps: list[tuple[str, str, float]] = []

@@ -25,6 +25,7 @@ from smokenav.datasets.sim.world import World
 from smokenav.core.geometry import Pose2D, se2_compose
 from smokenav.core.grid import OccupancyGrid
 from smokenav.core.log import Log
+from smokenav.core.tracks import PoseTrack
 from smokenav.core.trajectory import Trajectory2D
 
 from .compare import Statistic
@@ -72,8 +73,14 @@ def shifted(path: Trajectory2D, lag_s: float) -> Trajectory2D:
     return Trajectory2D(path.stamps_ns + round(lag_s * 1e9), path.poses, path.frame_id)
 
 
+# an effected twin's statistics, measured as the log's were (without ground truth: the odometry against the
+# estimating mapper's path on that twin); given the effected twin and its statistics as :func:`where` measured them
+Restate = Callable[[SimLog, Where], Where]
+
+
 def odometry_against(log: Log, twin: SimLog, twin_reference: Trajectory2D | None, seed: int,
-                     twin_log: Log | None = None, lag_s: float = 0.0) -> tuple[list[Statistic], OdometryDetail | None]:
+                     twin_log: Log | None = None, lag_s: float = 0.0, reference: Trajectory2D | None = None
+                     ) -> tuple[list[Statistic], OdometryDetail | None]:
     """Odometry of the log against the reference path, and of the twin against ``twin_reference``: the twin's
     true path (None) when the reference is a truth, or the estimating mapper's path on the twin when the
     reference is itself an estimate, so that both carry the same mapper's errors. Segment increments do not
@@ -82,7 +89,10 @@ def odometry_against(log: Log, twin: SimLog, twin_reference: Trajectory2D | None
     ``lag_s`` is how late the reference's clock runs behind the odometry's: a path estimated from the scans is
     on the scan clock, so with scans stamped ``lag_s`` late its pose at stamp t is the odometry's at t - lag_s,
     and the log's odometry is read there. Uncompensated, the lag reads as odometry noise (the odometry leads
-    the path by the distance and turn of lag_s, which vary with the speed) that no odometry effect is."""
+    the path by the distance and turn of lag_s, which vary with the speed) that no odometry effect is.
+
+    ``reference`` is the log's reference path when it is not the path the twin was built along (None): an
+    effected twin, measured as the log was, is compared with the estimating mapper's path on it."""
     if lag_s != 0.0 and log.odometry is not None:
         odo_r, ok_r, _ = log.odometry.interpolate(
             log.scan_stamps_ns - round(lag_s * 1e9),
@@ -93,12 +103,13 @@ def odometry_against(log: Log, twin: SimLog, twin_reference: Trajectory2D | None
     odo_t, ok_t, _ = tlog.odometry_at_scans()
     stamps = np.array([s.stamp_ns for s in twin.scans], dtype=np.int64)
     ref = twin.truth.poses
-    ref_t = ref
     ok_ref = np.ones(stamps.size, dtype=bool)
+    if reference is not None:
+        ref, ok_ref, _ = PoseTrack(reference.stamps_ns, reference.poses, "map").interpolate(stamps)
+    ref_t = twin.truth.poses
     if twin_reference is not None:
-        from smokenav.core.tracks import PoseTrack
-
-        ref_t, ok_ref, _ = PoseTrack(twin_reference.stamps_ns, twin_reference.poses, "map").interpolate(stamps)
+        ref_t, ok_t_ref, _ = PoseTrack(twin_reference.stamps_ns, twin_reference.poses, "map").interpolate(stamps)
+        ok_ref = ok_ref & ok_t_ref
     # the log's odometry at the twin's scans (the twin covers a subset of the log's scans)
     idx = np.searchsorted(log.scan_stamps_ns, stamps)
     return odometry_statistics(ref, odo_r[idx], ref_t, odo_t, ok_r[idx] & ok_t & ok_ref, seed)

@@ -49,7 +49,7 @@ from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
 
 from .compare import Statistic
-from .where import Where, where
+from .where import Restate, Where, where
 
 if TYPE_CHECKING:
     from .refine import Refinement
@@ -365,9 +365,11 @@ def remaining(real: tuple[Statistic, ...], simulated: tuple[Statistic, ...], clo
 
 
 def rank(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, seed: int = 0,
-         progress: Callable[[str], None] | None = None, refine_top: int = 1) -> list[Ranked]:
-    """Each candidate simulated in the twin, measured against the ideal twin exactly as the log was, and
-    compared with the log's figures; most explanatory (least discrepancy left) first."""
+         progress: Callable[[str], None] | None = None, refine_top: int = 1, restate: Restate | None = None
+         ) -> list[Ranked]:
+    """Each candidate simulated in the twin, measured against the ideal twin exactly as the log was (``restate``:
+    how, where that differs from :func:`~.where.where`), and compared with the log's figures; most explanatory
+    (least discrepancy left) first."""
     from smokenav.datasets.sim.simulate import to_log
 
     from .refine import refine
@@ -380,12 +382,17 @@ def rank(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, seed:
         say(f"twin with {c.name}")
         effected, _ = build_twin(log, world, path, (c.effect(),), seed=seed + 1)
         w2 = where(to_log(effected), world, path, seed=seed)
+        if restate is not None:
+            w2 = restate(effected, w2)
         out.append(Ranked(c, before, remaining(w.statistics, w2.statistics, _on_clock((c,))), w2.stage_scores()))
     out.sort(key=lambda r: r.discrepancy_after)
     for i in range(min(refine_top, len(out))):  # the leaders refined by simulation, then ranked again
         r = refine(log, world, path, w, out[i].candidate, seed=seed, progress=say)
         if r.twin is not None:
-            out[i] = Ranked(r.candidate, before, remaining(w.statistics, r.twin.statistics, _on_clock((r.candidate,))),
-                            r.twin.stage_scores(),
-                            r)
+            tw = r.twin
+            if restate is not None:  # the refined twin measured as the log was, too
+                effected, _ = build_twin(log, world, path, (r.candidate.effect(),), seed=seed + 1)
+                tw = restate(effected, where(to_log(effected), world, path, seed=seed, calibrate=False))
+            out[i] = Ranked(r.candidate, before, remaining(w.statistics, tw.statistics, _on_clock((r.candidate,))),
+                            tw.stage_scores(), r)
     return sorted(out, key=lambda r: r.discrepancy_after)

@@ -376,3 +376,33 @@ def test_two_withheld_effects_are_both_selected_and_share_the_gap() -> None:
     assert es.discrepancy_after < min(r.discrepancy_after for r in ranked)
     assert sum(es.shapley) == pytest.approx(es.discrepancy_before - es.discrepancy_after)
     assert all(v > 0 for v in es.shapley) and es.share > 0.8
+
+
+def test_without_ground_truth_an_effected_twin_is_scored_against_the_mappers_path_on_it() -> None:
+    """Without ground truth the log's odometry is scored against karto's path on it; a range-noise twin scored
+    against its true path has perfect odometry, and would leave the noise karto's path takes from the ranges to an
+    odometry effect. Scored as the log was (``_as_the_log``), it shows the log's figure."""
+    from smokenav.diagnose.diagnosis import _as_the_log
+    from smokenav.diagnose.gap import run
+    from smokenav.diagnose.twin import build_twin
+    from smokenav.diagnose.where import odometry_against, where
+    from smokenav.datasets.sim.effects import parse_effect
+    from smokenav.datasets.sim.gridworld import GridWorld
+
+    spec = "range-noise:sigma0=0.03,sigma1=0.0"
+    sim = simulate_trial("mrl-arena", None, [spec], drive_params=DriveParams(max_duration_s=40.0),
+                         sensors=RobotSensors(sonar=None), seed=4)
+    log = to_log(sim)
+    est = run(log, "karto", 0)
+    world = GridWorld("estimate-karto", est.output.grid)
+    path = est.output.trajectory
+    w = where(log, world, path, seed=0, calibrate=False)
+    on_twin = run(to_log(w.twin), "karto", 0).output.trajectory
+    real = {s.name: s for s in odometry_against(log, w.twin, on_twin, 0)[0]}
+    effected, _ = build_twin(log, world, path, (parse_effect(spec),), seed=1)
+    w2 = where(to_log(effected), world, path, seed=0, calibrate=False)
+    plain = {s.name: s for s in w2.statistics if s.stage == "odometry"}
+    restated = {s.name: s for s in _as_the_log("karto", on_twin, 0)(effected, w2).statistics if s.stage == "odometry"}
+    name = "rotation noise"
+    assert plain[name].real < 0.2 * real[name].real, (plain[name].real, real[name].real)
+    assert 0.5 * real[name].real < restated[name].real < 2.0 * real[name].real, (restated[name].real, real[name].real)
