@@ -25,7 +25,7 @@ from .gap import MapperGap, mapper_gaps, run
 from .reference import CANDIDATES, Reference, resolve
 from .select import EffectSet, select
 from .twin import build_twin
-from .verdict import verdict
+from .verdict import edge_warning, verdict
 from .where import STAMP_STATISTICS, Restate, Where, odometry_against, where
 from .which import Ranked, rank
 
@@ -267,7 +267,8 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
 
     if effects and effects[0].share > 0:
         top = effects[0]
-        lines.append(f"which: {top.candidate.spec} explains {top.share:.0%} of the discrepancy")
+        lines.append(f"which: {top.candidate.spec} explains {top.share:.0%} of the discrepancy"
+                     + edge_warning(top.candidate.params, top.candidate.on_bound))
         say("a set of effects")
         chosen = select(log, ref.world, ref.path, w, effects, seed, say, restate=restate)
         if len(chosen.members) > 1:

@@ -32,16 +32,11 @@ from smokenav.datasets.sim.world import World
 from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
 
+from .bounds import bound, clip_interval
 from .compare import Statistic
 from .where import Where, where
 from .which import Candidate
 
-# physical bounds of the parameters the candidates carry (others are unbounded)
-BOUNDS: dict[str, tuple[float, float]] = {
-    "sigma0": (0.0, math.inf), "sigma1": (0.0, math.inf), "p": (0.0, 1.0), "p_grazing": (0.0, 1.0),
-    "p_pass": (0.0, 1.0), "Ed": (0.5, 2.0), "Eb": (0.5, 2.0), "scale": (0.5, 2.0),
-    "a1": (0.0, math.inf), "a2": (0.0, math.inf), "a3": (0.0, math.inf), "a4": (0.0, math.inf),
-}
 MAX_EVALUATIONS = 10  # twins per candidate; each is a full simulation and measurement of the log
 # effects whose statistics are sample spreads of random noise: one twin's draw is as far from the mean as the
 # log's (a 90 s log's rotation noise varies by a factor two from seed to seed), so each point is the mean of
@@ -97,8 +92,8 @@ def refine(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, c: 
         return Refinement(c, c, math.nan, math.nan, 0, names)  # range for range-noise) uses more than these
     x0 = np.array([c.params[k] for k in keys])
     half = np.array([max((c.ci[k][1] - c.ci[k][0]) / 2.0, 1e-3 * max(abs(c.params[k]), 1e-2)) for k in keys])
-    lo = np.array([(BOUNDS.get(k, (-math.inf, math.inf))[0] - v) / h for k, v, h in zip(keys, x0, half, strict=True)])
-    hi = np.array([(BOUNDS.get(k, (-math.inf, math.inf))[1] - v) / h for k, v, h in zip(keys, x0, half, strict=True)])
+    lo = np.array([(bound(k)[0] - v) / h for k, v, h in zip(keys, x0, half, strict=True)])
+    hi = np.array([(bound(k)[1] - v) / h for k, v, h in zip(keys, x0, half, strict=True)])
     cache: dict[tuple[float, ...], NDArray[np.float64]] = {}
     kept: dict[str, tuple[float, Where]] = {}  # the best twin so far
 
@@ -149,7 +144,8 @@ def refine(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, c: 
         J = coef[1:].T  # (statistics, parameters)
         if np.linalg.matrix_rank(J) == len(keys):
             sd = np.sqrt(np.diag(np.linalg.inv(J.T @ J))) * half
-            ci = {k: (best.params[k] - 1.96 * s, best.params[k] + 1.96 * s) for k, s in zip(keys, sd, strict=True)}
-            ci.update({k: (f * ci[a][0], f * ci[a][1]) for k, (a, f) in tied.items()})
+            ci = {k: clip_interval(k, best.params[k] - 1.96 * s, best.params[k] + 1.96 * s)
+                  for k, s in zip(keys, sd, strict=True)}
+            ci.update({k: clip_interval(k, f * ci[a][0], f * ci[a][1]) for k, (a, f) in tied.items()})
     return Refinement(Candidate(c.name, best.params, ci, c.source, c.tied), c, float(r0 @ r0), costs[i], len(cache), names,
                       kept["best"][1], reps)

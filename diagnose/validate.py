@@ -294,6 +294,7 @@ def run_which_case(c: Case, duration_s: float, mappers: tuple[str, ...], world_m
                               "ok": top is not None and top.name == want, "params": top.params if top else {},
                               "param_error": errs, "share": ranked[0].share if ranked else 0.0,
                               "refined": ranked[0].refinement is not None if ranked else False,
+                              "on_bound": list(top.on_bound) if top is not None else [],
                               "observable": observable}
     if mappers and top is not None and world is not None:
         twin_log = to_log(w.twin)

@@ -45,6 +45,8 @@ class Summary:
     median_gap_closed: float  # which: over the mapper gaps above GAP_FLOOR (NaN when none)
     gaps: int  # which: the gaps counted
     extra: int  # pairs: selected effects that were not withheld; stages: false alarms on effect-free logs
+    on_edge: int = 0  # which: observable cases whose named effect's fit ended on the edge of its range
+    on_edge_wrong: int = 0  # which: of them, those where the named effect is not the withheld one
 
     @property
     def rate(self) -> float:
@@ -84,7 +86,9 @@ def summarise(kind: Kind, rows: Sequence[dict[str, Any]]) -> Summary:
         ok = [r for r in seen if r["ok"]]
         errs = [float(np.median(list(r["param_error"].values()))) for r in ok if r["param_error"]]
         closed = gaps_closed(seen)
-        return Summary(kind, len(rows), len(seen), len(ok), len(seen), _median(errs), _median(closed), len(closed), 0)
+        edge = [r for r in seen if r.get("on_bound")]
+        return Summary(kind, len(rows), len(seen), len(ok), len(seen), _median(errs), _median(closed), len(closed), 0,
+                       len(edge), sum(1 for r in edge if not r["ok"]))
     if kind == "pairs":
         seen = [(r, i) for r in rows for i in range(len(r["effects"])) if r["observable"][i]]
         found = [(r, i) for r, i in seen if r["found"][i]]
@@ -124,11 +128,15 @@ def markdown(s: Summary, rows: Sequence[dict[str, Any]], settings: dict[str, Any
                   f"| top-1 (withheld effect ranked first) | {s.right}/{s.out_of} ({_pct(s.rate)}) | ≥ 90 % |",
                   f"| median relative parameter error | {_pct(s.median_param_error)} | ≤ 20 % |",
                   f"| median gap closed ({s.gaps} mapper gaps above noise) | {_pct(s.median_gap_closed)} | ≥ 80 % |",
-                  f"| cases / observable | {s.cases} / {s.observable} | ≥ 20 observable |", ""]
+                  f"| cases / observable | {s.cases} / {s.observable} | ≥ 20 observable |", "",
+                  (f"Named with a fitted parameter on the edge of its range (*edge*: the diagnosis says so and calls "
+                   f"the attribution doubtful): {s.on_edge} of {s.observable} cases, {s.on_edge_wrong} of them "
+                   "wrong."), ""]
         lines += ["| case | withheld | named | parameters | parameter error | share |", "|---|---|---|---|---|---|"]
         for r in rows:
             err = ", ".join(f"{k} {_pct(v)}" for k, v in r["param_error"].items()) or "–"
-            par = ", ".join(f"{k}={v:.4g}" for k, v in r["params"].items())
+            par = ", ".join(f"{k}={v:.4g}" + (" (edge)" if k in r.get("on_bound", ()) else "")
+                            for k, v in r["params"].items())
             tag = "" if r["observable"] else " (not observable)"
             lines.append(f"| {r['case']}{tag} | {r['effect']} | {r['named'] or '–'} | {par} | {err} | "
                          f"{r['share']:.2f} |")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 from .compare import Statistic
 
@@ -41,3 +42,13 @@ def stage_sentence(stage: str, stats: list[Statistic]) -> str:
 
 def verdict(statistics: tuple[Statistic, ...], ranked: list[tuple[str, float, bool]]) -> list[str]:
     return [stage_sentence(st, [s for s in statistics if s.stage == st]) for st, _, _ in ranked]
+
+
+def edge_warning(params: Mapping[str, float], edges: tuple[str, ...]) -> str:
+    """The caution a named effect carries when its fit ended on the edge of a parameter's range
+    (:mod:`.bounds`), to append to its line; empty when none did."""
+    if not edges:
+        return ""
+    what = ", ".join(f"{k} = {params[k]:.4g}" for k in edges)
+    return (f"; but its fit ended on the edge of the plausible range ({what}): the log asks for more of this "
+            f"effect than is physical, so another cause, or one the catalogue lacks, is likelier")

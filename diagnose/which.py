@@ -48,6 +48,7 @@ from smokenav.datasets.sim.world import World
 from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
 
+from .bounds import on_bound
 from .compare import Statistic
 from .where import Restate, Where, where
 
@@ -82,6 +83,12 @@ class Candidate:
         body = ",".join(f"{k}={v:.6g}" for k, v in self.params.items())
         return f"{self.name}:{body}" if body else self.name
 
+    @property
+    def on_bound(self) -> tuple[str, ...]:
+        """The parameters that ended on an edge of their plausible range (:mod:`.bounds`): the effect does
+        not explain the log from inside it, and their interval does not hold."""
+        return on_bound(self.params)
+
     def effect(self) -> Effect:
         """The catalogue effect a twin carries for this candidate."""
         e = parse_effect(self.spec)
@@ -105,6 +112,7 @@ class Ranked:
         c = self.candidate
         return {"name": c.name, "params": c.params, "ci": {k: list(v) for k, v in c.ci.items()},
                 "share": self.share, "source": list(c.source), "discrepancy_after": self.discrepancy_after,
+                "on_bound": list(c.on_bound),
                 "refinement": self.refinement.as_dict() if self.refinement is not None else None,
                 **({"moves": [{"from": [x, y], "shift": [dx, dy], "turn": t} for x, y, dx, dy, t in c.moves]}
                    if c.moves else {})}

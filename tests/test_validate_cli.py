@@ -102,3 +102,15 @@ def test_summaries_count_what_they_say() -> None:
     assert s.gaps == 2, "the kNN gap of 0.1 cells is below the noise floor; the unobservable case is left out"
     assert s.median_gap_closed == pytest.approx((0.9 + 0.0) / 2) and s.median_param_error == pytest.approx(0.1)
     assert s.meets_targets() is False
+
+
+def test_summaries_count_the_cases_named_with_a_parameter_on_the_edge_of_its_range() -> None:
+    rows = [
+        {"observable": True, "ok": False, "param_error": {}, "on_bound": ["Eb"], "params": {"Ed": 0.94, "Eb": 0.5}},
+        {"observable": True, "ok": True, "param_error": {"p": 0.1}, "on_bound": ["p"], "params": {"p": 1.0}},
+        {"observable": True, "ok": True, "param_error": {"s": 0.1}, "on_bound": [], "params": {"s": 0.2}},
+        {"observable": False, "ok": False, "param_error": {}, "on_bound": ["Ed"], "params": {"Ed": 2.0}},
+        {"observable": True, "ok": True, "param_error": {"s": 0.1}, "params": {"s": 0.2}},  # written before the flag
+    ]
+    s = summarise("which", rows)
+    assert (s.on_edge, s.on_edge_wrong) == (2, 1), "the unobservable case is left out, as from every count"
