@@ -22,6 +22,7 @@ from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
 
 from .gap import MapperGap, mapper_gaps, run
+from .handeye import HandEye, hand_eye
 from .reference import CANDIDATES, Reference, resolve
 from .select import EffectSet, select
 from .twin import build_twin
@@ -47,6 +48,7 @@ class Diagnosis:
     effect_set: EffectSet | None = None  # the selected set of effects (None: no candidate explained anything)
     gaps_after_all: tuple[MapperGap, ...] = ()
     relation_noise: RelationNoise | None = None  # the relations file's own error, given to the twin's relations
+    hand_eye: HandEye | None = None  # without ground truth: the estimate's base frame against the odometry's
 
     def as_dict(self) -> dict[str, Any]:
         w = self.where
@@ -74,7 +76,11 @@ class Diagnosis:
                 "world_kind": "grid" if isinstance(ref.world, GridWorld) else "segments",
                 "estimate": None if est is None else {
                     "mapper": est.mapper, "consistency": {k: _f(v) for k, v in est.consistency.items()},
-                    "disagreement_m": _f(est.disagreement_m)}},
+                    "disagreement_m": _f(est.disagreement_m)},
+                "hand_eye": None if self.hand_eye is None else {
+                    "offset": [self.hand_eye.offset.x, self.hand_eye.offset.y, self.hand_eye.offset.theta],
+                    "corrected": self.hand_eye.significant,
+                    "statistics": [s.as_dict() for s in self.hand_eye.statistics]}},
             "twin": {"scans": w.coverage.scans, "scans_outside_path": w.coverage.scans_outside,
                      "lag_compensated_s": _f(w.lag_compensated_s),
                      "mount_compensated": None if mc is None else [mc.x, mc.y, mc.theta],
@@ -169,13 +175,27 @@ def _with_estimate_spread(log: Log, w: Where, ref: Reference, seed: int, say: Ca
     second = sorted(est.consistency, key=lambda n: -est.consistency[n])[1]
     r = est.runs[second]
     say(f"where, against the {second} estimate")
-    w2 = where(log, GridWorld(f"estimate-{second}", r.output.grid), r.output.trajectory, seed=seed, calibrate=False,
-               refine=True)
+    path, _ = _without_hand_eye(log, r.output.trajectory, seed)  # as the first estimate's path was
+    w2 = where(log, GridWorld(f"estimate-{second}", r.output.grid), path, seed=seed, calibrate=False, refine=True)
     other = {(s.stage, s.name): s for s in w2.statistics}
     stats = tuple(replace(s, spread=math.hypot(s.spread, s.difference - other[(s.stage, s.name)].difference))
                   if s.stage != "odometry" and s.name not in STAMP_STATISTICS and (s.stage, s.name) in other
                   and math.isfinite(other[(s.stage, s.name)].difference) else s for s in w.statistics)
     return replace(w, statistics=stats)
+
+
+def _without_hand_eye(log: Log, path: Trajectory2D, seed: int) -> tuple[Trajectory2D, HandEye | None]:
+    """An estimated base path with a significant hand-eye offset against the log's odometry taken out
+    (:mod:`.handeye`: the laser is mounted elsewhere than the log says), and the fit (None: no odometry, or
+    too short a path to fit)."""
+    if log.odometry is None:
+        return path, None
+    odo, ok, _ = log.odometry.interpolate(path.stamps_ns,
+                                          max_extrapolation_ns=int(log.options.max_odom_extrapolation_s * 1e9))
+    he = hand_eye(path.poses, odo, ok, seed)
+    if he is None or not he.significant:
+        return path, he
+    return Trajectory2D(path.stamps_ns, he.corrected(path.poses), path.frame_id), he
 
 
 def _as_the_log(mapper: str, on_twin: Trajectory2D, seed: int) -> Restate:
@@ -191,9 +211,10 @@ def _as_the_log(mapper: str, on_twin: Trajectory2D, seed: int) -> Restate:
             est = run(elog, mapper, seed).output.trajectory
         except SmokenavError:  # the mapper failed on this twin: its odometry is scored against its true path
             return w2
+        est, he = _without_hand_eye(elog, est, seed)  # as the log's estimate was
         o, detail = odometry_against(elog, w2.twin, on_twin, seed, lag_s=w2.lag_compensated_s, reference=est)
-        return replace(w2, statistics=tuple(s for s in w2.statistics if s.stage != "odometry") + tuple(o),
-                       odometry=detail)
+        return replace(w2, statistics=tuple(s for s in w2.statistics if s.stage != "odometry") + tuple(o)
+                       + (he.statistics if he is not None else ()), odometry=detail)
 
     return restate
 
@@ -221,6 +242,12 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
     ref = resolve(log, world=world, map_yaml=map_yaml, truth=truth,
                   candidates=tuple(dict.fromkeys(candidates)), seed=seed, say=say)
     estimated = ref.path_source.startswith("estimate:")
+    he: HandEye | None = None
+    if estimated:  # the estimate's base frame is where the published mount puts it: checked against the wheels
+        path, he = _without_hand_eye(log, ref.path, seed)
+        if path is not ref.path:
+            say("the estimated path corrected for its hand-eye offset")
+            ref = replace(ref, path=path)
     w = where(log, ref.world, ref.path, seed=seed, progress=say, refine=estimated)
     twin_log = to_log(w.twin)
     twin_rel = None
@@ -241,8 +268,8 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
         # the estimate is on the scans' clock: a significant lag is taken out of the odometry's comparison with it
         o_stats, o_detail = odometry_against(log, w.twin, est_twin.output.trajectory, seed, twin_log,
                                              lag_s=w.lag_compensated_s)
-        w = replace(w, statistics=tuple(s for s in w.statistics if s.stage != "odometry") + tuple(o_stats),
-                    odometry=o_detail)
+        w = replace(w, statistics=tuple(s for s in w.statistics if s.stage != "odometry") + tuple(o_stats)
+                    + (he.statistics if he is not None else ()), odometry=o_detail)
         restate = _as_the_log(ref.estimate.mapper, est_twin.output.trajectory, seed)
     if ref.estimate is not None and len(ref.estimate.consistency) > 1:
         w = _with_estimate_spread(log, w, ref, seed, say)
@@ -255,6 +282,11 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
     after_all: list[MapperGap] = []
     chosen: EffectSet | None = None
     lines = list(verdict(w.statistics, ranked))
+    if he is not None and he.significant:
+        o = he.offset
+        lines.insert(0, f"hand-eye: the estimated path moves as a differential-drive base cannot, its base frame "
+                        f"{o.x:+.3f} m, {o.y:+.3f} m, {o.theta:+.4f} rad off the odometry's (a laser mounted elsewhere "
+                        f"than the log says does this); taken out of the path before the twin was built")
     prefer = ("relations_m", "ate_m", "knn_cells") if truth_traj is None else ("ate_m", "relations_m", "knn_cells")
 
     def rerun(effects: Sequence[Effect]) -> list[MapperGap]:
@@ -287,4 +319,4 @@ def diagnose(log: Log, *, world: str | None = None, map_yaml: Path | None = None
         lines.append(f"relations: the file's own error (from {rnoise.triangles} triangles) is {rnoise.sigma_xy:.3g} m "
                      f"and {rnoise.sigma_rot:.3g} rad per axis; the twin's relations carry it")
     return Diagnosis(log, ref, w, tuple(gaps), tuple(lines), seed, effects, tuple(after), chosen, tuple(after_all),
-                     rnoise)
+                     rnoise, he)

@@ -60,7 +60,7 @@ def segments(ref: NDArray[np.float64], ok: NDArray[np.bool_]) -> list[tuple[int,
     return out
 
 
-def _increments(poses: NDArray[np.float64], segs: list[tuple[int, int]]) -> NDArray[np.float64]:
+def increments(poses: NDArray[np.float64], segs: list[tuple[int, int]]) -> NDArray[np.float64]:
     a = np.array([s[0] for s in segs])
     b = np.array([s[1] for s in segs])
     return se2_between(poses[a], poses[b])
@@ -73,8 +73,8 @@ def odometry_statistics(ref_real: NDArray[np.float64], odo_real: NDArray[np.floa
     segs = segments(ref_real, ok)
     if len(segs) < 10:
         return [], None
-    dr, dor = _increments(ref_real, segs), _increments(odo_real, segs)
-    dt_, dot = _increments(ref_twin, segs), _increments(odo_twin, segs)
+    dr, dor = increments(ref_real, segs), increments(odo_real, segs)
+    dt_, dot = increments(ref_twin, segs), increments(odo_twin, segs)
     L = np.array([float(np.hypot(*np.diff(ref_real[a:b + 1, :2], axis=0).T).sum()) for a, b in segs])
 
     def parts(ref: NDArray[np.float64], odo: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:

@@ -34,6 +34,7 @@ from smokenav.core.trajectory import Trajectory2D
 
 from .bounds import bound, clip_interval
 from .compare import Statistic
+from .handeye import NAMES as HAND_EYE
 from .where import Where, where
 from .which import Candidate
 
@@ -86,6 +87,8 @@ def refine(log: Log, world: World | GridWorld, path: Trajectory2D, w: Where, c: 
     max_evaluations = max(2, max_evaluations // 2) if reps > 1 else max_evaluations  # points, each of reps twins
     real = {s.name: s for s in w.statistics if math.isfinite(s.difference)}
     names = tuple(n for n in c.source if n in real)
+    if any(n in HAND_EYE for n in names):  # shown only by a mapper's estimate, which these twins are not scored by
+        return Refinement(c, c, math.nan, math.nan, 0, names)
     tied = {k: (anchor, factor) for k, anchor, factor in c.tied}
     keys = [k for k in c.params if k not in tied]
     if not keys or len(names) < len(keys):  # fewer statistics than parameters: the direct fit (e.g. sigma by

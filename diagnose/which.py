@@ -45,11 +45,13 @@ from smokenav.datasets.sim.effects import Effect, parse_effect
 from smokenav.datasets.sim.gridworld import GridWorld
 from smokenav.datasets.sim.world import World
 
+from smokenav.core.geometry import Pose2D
 from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
 
 from .bounds import on_bound
 from .compare import Statistic
+from .handeye import NAMES as HAND_EYE
 from .where import Restate, Where, where
 
 if TYPE_CHECKING:
@@ -116,6 +118,30 @@ class Ranked:
                 "refinement": self.refinement.as_dict() if self.refinement is not None else None,
                 **({"moves": [{"from": [x, y], "shift": [dx, dy], "turn": t} for x, y, dx, dy, t in c.moves]}
                    if c.moves else {})}
+
+
+def _hand_eye_mount(w: Where, st: list[Statistic | None]) -> Candidate:
+    """The mount error δ behind an estimate's hand-eye offset X = m0 δ m0⁻¹ (m0 the published mount,
+    :mod:`.handeye`; a component the route did not identify, None, held at zero), with each component's
+    interval from its statistic's alone."""
+    m0 = w.twin.mount
+    mid = [v.difference if v is not None else 0.0 for v in st]
+
+    def delta(x: float, y: float, yaw: float) -> Pose2D:
+        return m0.inverse().compose(Pose2D(x, y, yaw)).compose(m0)
+
+    d = delta(*mid)
+    ci: dict[str, tuple[float, float]] = {}
+    for j, (k, attr) in enumerate((("x", "x"), ("y", "y"), ("yaw", "theta"))):
+        v = st[j]
+        ends = []
+        for e in ((v.ci_low, v.ci_high) if v is not None else (0.0, 0.0)):
+            parts = list(mid)
+            parts[j] = e
+            ends.append(float(getattr(delta(*parts), attr)))
+        ci[k] = (min(ends), max(ends))
+    return Candidate("mount-offset", {"x": d.x, "y": d.y, "yaw": d.theta}, ci,
+                     tuple(n for n, v in zip(HAND_EYE, st, strict=True) if v is not None))
 
 
 def discrepancy(stats: tuple[Statistic, ...]) -> float:
@@ -189,6 +215,8 @@ def candidates(w: Where, probe: Probe | None = None, world: World | GridWorld | 
         out.append(Candidate("mount-offset", {"x": fit[2], "y": fit[3], "yaw": fit[4]},
                              {k: ci(s[n], lambda v: v) for k, n in zip(("x", "y", "yaw"), names, strict=True)},
                              names))
+    if any(sig(n) for n in HAND_EYE) and not any(c.name == "mount-offset" for c in out):
+        out.append(_hand_eye_mount(w, [s.get(n) for n in HAND_EYE]))
     if sig("range noise sigma") and len(w.laser.sigma_by_range) >= 1:
         bins = w.laser.sigma_by_range
         r = np.array([(lo + min(hi, 2 * lo + 2)) / 2 for lo, hi, _, _ in bins])
