@@ -13,6 +13,13 @@ match (llsamplerange/step, lasamplerange/step) and the weight grows by its norma
 are resampled when N_eff < resampleThreshold·N, and the scan is written into every particle's map.
 Parameter names and defaults are ROS slam_gmapping's. The optimum path measured better on all three
 shared logs (ACES 0.052 vs 0.062 m over seeds 0-4; see the README).
+
+With ``matchEvidence`` the filter also asks whether its matches beat the odometry at all: each particle's
+match is set against its odometric pose in a paired test over the scan's beams (Vuong, "Likelihood ratio
+tests for model selection and non-nested hypotheses", Econometrica 1989; the standard error from batch
+means, Schmeiser 1982), and where the averaged significance falls below the threshold every particle takes
+its odometric pose. A match then only adds its own noise: with perfect wheels openslam_gmapping's matches
+random-walk away from the truth.
 """
 
 from __future__ import annotations
@@ -33,7 +40,7 @@ from smokenav.core.trajectory import Trajectory2D
 from . import kernels
 from .api import MapperOutput, SensorSetup
 from .degeneracy import MATCH_VAR_R, PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
-from .kernels.gmatch import match_particles, optimize, proposal
+from .kernels.gmatch import beam_likelihoods, gain_z, match_particles, optimize, proposal
 from .kernels.gridmap import crop_box
 from .kernels.sharedgrid import TILE, UNIT, TilePool, occupancy_image, register_scan
 from .loopgate import LoopGate, motion_units
@@ -86,6 +93,13 @@ class GmappingParams:
         True, "along the direction the scan's surfaces constrain least (a featureless corridor's), each particle's "
         "match keeps only the share its variance there earns against the odometry's (its prior noise, 5 % per "
         "unit of motion), the rest going to the particle's odometric pose (not in openslam_gmapping)")
+    matchEvidence: float = param(
+        1.0, "how much better than the odometry the matches must keep proving: at each update, how many standard "
+        "errors each particle's match gains in log-likelihood over its odometric pose (its pose at the last update "
+        "composed with the odometry since; beams in 16 runs, Vuong 1989), the median over the particles averaged "
+        "over about the last 10 updates; below this the scan cannot tell the matches from the odometry, whose "
+        "error is then the smaller, and every particle takes its odometric pose. 0: every match is taken, as "
+        "openslam_gmapping does", minimum=0.0)
     proposal: Literal["gaussian", "optimum"] = param(
         "optimum", "optimum: take the match and weight by its likelihood (what openslam_gmapping's code, and so "
         "ROS slam_gmapping, does); gaussian: draw from the Gaussian fitted to likelihood x motion prior around the "
@@ -98,15 +112,31 @@ class GmappingParams:
 # mrl-arena trials, ideal and with odometry error, seeds 0-2 (18 runs each), the registration converged on
 # 0/18 at 1 cm (the odometry baseline's 1 cm maps with odometry error do not converge either), 17/18 at
 # 2.5 cm, 15/18 at 5 cm, at a mean ATE of 0.09-0.12 m for all three.
-# ``slam-gmapping`` is ROS slam_gmapping's defaults as they are: without the weak-axis fusion, which is ours.
-# The sonar preset keeps the fusion off too: a ring of 8 sonars has no surfaces to read a weak axis from, and
-# the preset's figures were measured without it.
+# ``slam-gmapping`` is ROS slam_gmapping's defaults as they are: without the weak-axis fusion and the match
+# evidence, which are ours. The sonar preset keeps both off too: a ring of 8 sonars has no surfaces to read a
+# weak axis from, and the preset's figures were measured without them.
 PRESETS: dict[str, GmappingParams] = {
     "sonar": GmappingParams(maxUrange=16.0, sigma=0.05, kernelSize=1, iterations=5, linearUpdate=0.5,
                             angularUpdate=0.8, temporalUpdate=3.0, resampleThreshold=0.5, particles=30,
-                            delta=0.025, weakAxisFusion=False),
-    "slam-gmapping": GmappingParams(weakAxisFusion=False),
+                            delta=0.025, weakAxisFusion=False, matchEvidence=0.0),
+    "slam-gmapping": GmappingParams(weakAxisFusion=False, matchEvidence=0.0),
 }
+
+
+# matchEvidence. A match's gain over the odometric pose is judged by the sums of runs of consecutive beams: a run
+# of 1/16 of the scan is 11-22 degrees of a 180-360 degree laser, longer than a surface's stretch of beams that
+# err together at a room's scale, and 16 sums still give the error with 15 degrees of freedom. The evidence is
+# the exponential average of the updates' z over EVIDENCE_MEMORY updates (their plain mean until that many are
+# seen), each z capped so that one revisit's large gain does not stand for ten updates, and it is judged once
+# the memory is full: judged from the third update on, the mrl-arena with the catalogue's default wheel noise
+# passed for ideal odometry at 11 of its 40 updates (ATE 0.0117 -> 0.0192 m), while the ideal arena gained only
+# 0.0065 -> 0.0050 m. Where the odometric pose is right and the map was built from such poses, a climb (from a
+# start drawn with the motion noise) seldom ends above it: the ideal development logs' evidence ends at 0.0-0.2
+# once the odometry is trusted, against 1.0-1.1 while the matches are taken (README, "Perfect wheels in gmapping").
+SIGNIFICANCE_BATCHES = 16
+EVIDENCE_MEMORY = 10
+EVIDENCE_WARMUP = 10
+EVIDENCE_CAP = 10.0
 
 
 @dataclass(eq=False)
@@ -172,6 +202,9 @@ class GmappingMapper:
         self.tiles_peak = 0  # most tiles in use after an update (the maps' share of the memory)
         self.odometry_noise = LoopGate(0.0)  # the updates' residuals (weakAxisFusion); see the note at add()
         self.degenerate_updates = 0
+        self.evidence: float | None = None  # the matches' averaged significance over the odometry (matchEvidence)
+        self.evidence_updates = 0
+        self.odometric_updates = 0  # updates at which every particle took its odometric pose
         self.online_stamps: list[int] = []
         self.online: list[tuple[float, float, float]] = []
 
@@ -313,16 +346,22 @@ class GmappingMapper:
         estimate = self._best()  # the particle whose match teaches the odometry's noise
         weak, keep, targets = self._weak_axis(b, acc)
         axis = weak[0] if weak is not None else np.array([1.0, 0.0])
+        odometric = se2_compose(ps.at_update, np.broadcast_to(acc, ps.at_update.shape))
+        batches = SIGNIFICANCE_BATCHES if p.matchEvidence > 0.0 else 0
         if p.proposal == "optimum":  # every particle's match in one kernel call
-            poses, _, likes, raw = match_particles(ps.tables, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount,
-                                                   ps.poses, p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep,
-                                                   p.astep, p.iterations, p.minimumScore, targets, float(axis[0]),
-                                                   float(axis[1]), keep)
+            poses, _, likes, raw, zs, likes_o = match_particles(
+                ps.tables, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount, ps.poses, p.sigma, p.lsigma,
+                p.kernelSize, free_delta, p.lstep, p.astep, p.iterations, p.minimumScore, targets, float(axis[0]),
+                float(axis[1]), keep, odometric, batches)
             matched = raw[estimate].copy()
+            if batches and self._odometry_trusted(zs):
+                poses, likes = odometric.copy(), likes_o
             ps.poses = poses
             ps.weight += likes
             ps.weight_sum += likes
         else:
+            centres = np.empty((self._P, 3))
+            zs = np.zeros(self._P)
             for i in range(self._P):
                 t = ps.tables[i]
                 start = ps.poses[i].copy()
@@ -333,9 +372,17 @@ class GmappingMapper:
                     matched = centre.copy()
                 if keep < 1.0 and score > p.minimumScore:
                     centre = along_axis(centre, targets[i], axis, keep)
-                prior_mean = se2_compose(ps.at_update[i], acc)
-                mean, cov, logeta = proposal(t, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount,
-                                             centre, prior_mean, prior_sigma, p.sigma, p.lsigma, p.kernelSize,
+                centres[i] = centre
+                if batches:
+                    args = (t, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount)
+                    zs[i] = gain_z(beam_likelihoods(*args, centre, p.sigma, p.lsigma, p.kernelSize, free_delta)
+                                   - beam_likelihoods(*args, odometric[i], p.sigma, p.lsigma, p.kernelSize,
+                                                      free_delta), batches)
+            if batches and self._odometry_trusted(zs):
+                centres = odometric.copy()
+            for i in range(self._P):
+                mean, cov, logeta = proposal(ps.tables[i], pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount,
+                                             centres[i], odometric[i], prior_sigma, p.sigma, p.lsigma, p.kernelSize,
                                              free_delta, p.llsamplerange, p.llsamplestep, p.lasamplerange,
                                              p.lasamplestep)
                 try:
@@ -384,6 +431,17 @@ class GmappingMapper:
         for i in range(self._P):
             self._register(i, ps.poses[i], b)
         self.tiles_peak = max(self.tiles_peak, pl.capacity - int(pl.top[0]))
+
+    def _odometry_trusted(self, zs: NDArray[np.float64]) -> bool:
+        """Whether the matches, by this update's z (each particle's, :func:`gain_z`) added to the evidence, have
+        stopped proving better than the odometry (``matchEvidence``); counted in ``odometric_updates``."""
+        z = float(np.median(np.minimum(zs, EVIDENCE_CAP)))
+        self.evidence_updates += 1
+        a = 1.0 / min(self.evidence_updates, EVIDENCE_MEMORY)  # the plain mean until the memory is full
+        self.evidence = z if self.evidence is None else (1.0 - a) * self.evidence + a * z
+        trusted = self.evidence_updates >= EVIDENCE_WARMUP and self.evidence < self.p.matchEvidence
+        self.odometric_updates += trusted
+        return trusted
 
     def _weak_axis(self, b: _Beams, acc: NDArray[np.float64]
                    ) -> tuple[tuple[NDArray[np.float64], float] | None, float, NDArray[np.float64]]:
@@ -441,7 +499,10 @@ class GmappingMapper:
         info: dict[str, Any] = {"updates": self.updates, "resamplings": self.resamplings,
                                 "tiles": self.pool.capacity, "tile_pool_mb": self.pool.bytes() / 2**20,
                                 "tiles_peak": self.tiles_peak, "degenerate_updates": self.degenerate_updates,
+                                "odometric_updates": self.odometric_updates,
                                 "tiles_peak_mb": self.tiles_peak * self.pool.bytes() / self.pool.capacity / 2**20}
+        if self.evidence is not None:  # the matches' evidence over the odometry at the end (matchEvidence)
+            info["match_evidence"] = self.evidence
         noise = self.odometry_noise.noise() if self.p.weakAxisFusion else None
         if noise is not None:  # what the fusion learned of the odometry (the loop gate's form, as karto's run.json)
             info["odometry_noise"] = noise.summary()

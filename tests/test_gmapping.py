@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hyp import examples
 
-from smokenav.algorithms.kernels.gmatch import likelihood_and_score, match_particles, optimize
+from smokenav.algorithms.kernels.gmatch import beam_likelihoods, gain_z, likelihood_and_score, match_particles, optimize
 from smokenav.algorithms.kernels.raytrace import line_cells
 from smokenav.algorithms.kernels.sharedgrid import TILE, UNIT, TilePool, occupancy_image, register_scan
 from smokenav.algorithms.runner import Stage, run_mapper
@@ -314,8 +314,10 @@ def test_the_climb_that_skips_the_pose_it_left_ends_where_gmappings_full_climb_d
     starts = np.array([start, true.as_array(), start[::-1] * [1, 1, 0.01] + [0, 0, true.theta]])
     tables = np.stack([table] * 3)
     for minimum in (0.0, 1e9):  # the match kept, or (no match scores that much) the start
-        poses, scores, likes, raw = match_particles(tables, *args[1:], starts, 0.05, 0.075, 1, free_delta, 0.05, 0.05,
-                                                    5, minimum, starts, 1.0, 0.0, 1.0)
+        poses, scores, likes, raw, zs, likes_o = match_particles(tables, *args[1:], starts, 0.05, 0.075, 1, free_delta,
+                                                                 0.05, 0.05, 5, minimum, starts, 1.0, 0.0, 1.0, starts,
+                                                                 0)
+        assert np.isnan(zs).all() and np.isnan(likes_o).all()  # not compared with the odometry without batches
         for i in range(3):
             p, sc = optimize(*args, starts[i], 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5)
             kept = p if sc > minimum else starts[i]
@@ -325,8 +327,8 @@ def test_the_climb_that_skips_the_pose_it_left_ends_where_gmappings_full_climb_d
     # across it the match, and the likelihood is the fused pose's
     axis = np.array([math.cos(0.4), math.sin(0.4)])
     targets = starts + [0.03, -0.02, 0.0]
-    poses, scores, likes, raw = match_particles(tables, *args[1:], starts, 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5,
-                                                0.0, targets, axis[0], axis[1], 0.25)
+    poses, scores, likes, raw, _, _ = match_particles(tables, *args[1:], starts, 0.05, 0.075, 1, free_delta, 0.05,
+                                                      0.05, 5, 0.0, targets, axis[0], axis[1], 0.25, targets, 0)
     for i in range(3):
         p, _ = optimize(*args, starts[i], 0.05, 0.075, 1, free_delta, 0.05, 0.05, 5)
         assert np.array_equal(raw[i], p) and poses[i, 2] == p[2]
@@ -336,6 +338,56 @@ def test_the_climb_that_skips_the_pose_it_left_ends_where_gmappings_full_climb_d
         assert w @ (poses[i, :2] - targets[i, :2]) == pytest.approx(0.25 * (w @ (p[:2] - targets[i, :2])), abs=1e-12)
         assert across @ poses[i, :2] == pytest.approx(across @ p[:2], abs=1e-12)
         assert likes[i] == likelihood_and_score(*args, poses[i], 0.05, 0.075, 1, free_delta)[1]
+
+
+def _runs(rng: np.random.Generator, n: int, run: int, mean: float) -> np.ndarray:
+    """Per-beam gains that err together in runs of ``run`` beams (one surface's), around ``mean``."""
+    return mean + np.repeat(rng.standard_normal(-(-n // run)), run)[:n] + 0.1 * rng.standard_normal(n)
+
+
+def test_a_gain_of_correlated_noise_is_rarely_called_significant() -> None:
+    """Beams on one surface err together. Without a real gain, a gain made of such runs (32 or 20 beams of a
+    512-beam scan) passes z = 3 about as often as Student's t with 15 degrees of freedom says (0.45 %), not as
+    often as the beams' own spread would claim (the iid standard error: a quarter of the draws or more)."""
+    rng = np.random.default_rng(5)
+    for run in (32, 20):
+        z = np.array([gain_z(_runs(rng, 512, run, 0.0), 16) for _ in range(400)])
+        iid = np.array([g.sum() / (g.std(ddof=1) * math.sqrt(g.size))
+                        for g in (_runs(rng, 512, run, 0.0) for _ in range(400))])
+        assert (z >= 3.0).mean() <= 0.02 and (iid >= 3.0).mean() >= 0.2, ((z >= 3).mean(), (iid >= 3).mean())
+
+
+def test_a_real_gain_is_significant_and_the_statistic_is_scale_free() -> None:
+    """A gain of 1.5 runs' spread on every beam (z about 6 with 16 runs) is found; z does not change with the
+    likelihood's scale, nothing gained is 0, and a gain with no spread between the runs is infinitely
+    significant."""
+    rng = np.random.default_rng(6)
+    z = np.array([gain_z(_runs(rng, 512, 32, 1.5), 16) for _ in range(100)])
+    assert (z >= 3.0).mean() >= 0.9
+    g = _runs(rng, 361, 25, 0.3)
+    assert gain_z(7.0 * g, 16) == pytest.approx(gain_z(g, 16), rel=1e-12)
+    assert gain_z(np.zeros(100), 16) == 0.0 and gain_z(-np.abs(g), 16) == 0.0
+    assert gain_z(np.full(64, 0.25), 16) == math.inf and gain_z(np.full(64, 0.2), 16) > 1e12
+
+
+def test_each_particle_s_match_is_set_against_its_odometric_pose() -> None:
+    """In the room map, a match from near a true odometric pose gains nothing over it the scan can tell from
+    noise (z under ``matchEvidence``'s default, 1), one whose odometric pose is 8 cm and 30 mrad off gains
+    clearly (z over 3); each odometric pose's log-likelihood is the scorer's, and the poses are the matches."""
+    true, a, r, pool, table, ox, oy = _room_map()
+    args = (table, pool.vh, pool.sxy, ox, oy, 0.05, r, a, np.ones(len(a)), np.zeros(3))
+    odometric = np.array([true.as_array(), true.as_array() + [0.08, -0.05, 0.03]])
+    starts = odometric + [[0.012, -0.01, 0.004], [0.0, 0.0, 0.0]]  # the first drawn a little off by the motion noise
+    tables = np.stack([table] * 2)
+    call = (tables, *args[1:], starts, 0.05, 0.075, 1, 0.0, 0.05, 0.05, 5, 0.0, starts, 1.0, 0.0, 1.0, odometric)
+    poses, _, likes, raw, zs, likes_o = match_particles(*call, 16)
+    assert zs[0] < GmappingParams().matchEvidence and zs[1] > 3.0, zs
+    for i in range(2):
+        assert likes_o[i] == likelihood_and_score(*args, odometric[i], 0.05, 0.075, 1, 0.0)[1]
+        assert likes_o[i] == pytest.approx(beam_likelihoods(*args, odometric[i], 0.05, 0.075, 1, 0.0).sum(), abs=1e-12)
+    assert np.array_equal(poses, raw) and np.hypot(*(poses[1] - true.as_array())[:2]) < 0.02
+    poses0, _, likes0, _, _, _ = match_particles(*call, 0)
+    assert np.array_equal(poses0, poses) and np.array_equal(likes0, likes)  # the comparison changes nothing
 
 
 def test_motion_noise_grows_with_motion_as_gmapping_draws_it() -> None:
@@ -372,6 +424,30 @@ def test_sonar_only_gmapping_corrects_odometry_error_in_the_arena() -> None:
     s = score_map(res.output.grid, gt, initial=sim.truth[0][1])
     assert s.converged, s.as_dict()
     assert e_g < 0.8 * e_o, (e_g, e_o)
+
+
+def test_gmapping_keeps_perfect_wheels_and_takes_its_matches_past_noisy_ones() -> None:
+    """``matchEvidence``. On the ideal mrl-arena the matches gain over the odometric poses no more than fitting
+    noise does, so from the evidence's first judgement on every update takes the odometric pose. With the
+    catalogue's default wheel noise the matches keep proving better, every update takes them, and they correct
+    the wheels (ATE under 0.6 x dead reckoning's, which the odometry baseline cannot pass)."""
+    from smokenav.algorithms.gmapping import EVIDENCE_WARMUP
+
+    from smokenav.algorithms.odometry import OdometryMapper
+
+    for effects in ([], ["odom-random"]):
+        sim = simulate_trial("mrl-arena", "1", effects, seed=0)
+        log = to_log(sim)
+        res = run_mapper(log, Stage("gmapping", GmappingMapper, GmappingParams()), seed=0)
+        info = res.output.info
+        if not effects:
+            assert info["odometric_updates"] == info["updates"] - EVIDENCE_WARMUP > 20, info
+            assert info["match_evidence"] < GmappingParams().matchEvidence
+        else:
+            assert info["odometric_updates"] == 0 and info["match_evidence"] > GmappingParams().matchEvidence, info
+            odo = run_mapper(log, Stage("odometry", OdometryMapper, OdometryMapper.Params()), seed=0)
+            dead = ate(odo.output.trajectory, sim.truth).translation_m.rmse
+            assert ate(res.output.trajectory, sim.truth).translation_m.rmse < 0.6 * dead
 
 
 @pytest.mark.parametrize("proposal", ["optimum", "gaussian"])

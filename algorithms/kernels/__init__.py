@@ -114,7 +114,7 @@ def warmup() -> None:
     valid_points_many(ends, np.array([0, 2]), 0.0, 0.0)
     correlate(cg, 0.0, 0.0, 0.01, ends, 0.1, 0.1, 0.0, 1, 1, np.zeros(1), True, 0.09, 0.12, 0.5, 0.9)
     correlate_pruned(cg, window_max(cg, 3), 2, 0.0, 0.0, 0.01, ends, 0.1, 0.1, 0.0, 2, 1, np.zeros(1), 0.1)
-    from .gmatch import likelihood_and_score, match_particles, optimize, proposal
+    from .gmatch import beam_likelihoods, gain_z, likelihood_and_score, match_particles, optimize, proposal
     from .sharedgrid import TilePool, occupancy_image, register_scan
 
     pool = TilePool(8)
@@ -129,5 +129,6 @@ def warmup() -> None:
     likelihood_and_score(*args, np.zeros(3), 0.05, 0.075, 1, 0.07)
     optimize(*args, np.zeros(3), 0.05, 0.075, 1, 0.07, 0.05, 0.05, 1)
     match_particles(table[None], *args[1:], np.zeros((1, 3)), 0.05, 0.075, 1, 0.07, 0.05, 0.05, 1, 0.0, np.zeros((1, 3)),
-                    1.0, 0.0, 0.5)
+                    1.0, 0.0, 0.5, np.zeros((1, 3)), 16)
+    gain_z(beam_likelihoods(*args, np.zeros(3), 0.05, 0.075, 1, 0.07), 16)
     proposal(*args, np.zeros(3), np.zeros(3), np.ones(3), 0.05, 0.075, 1, 0.07, 0.01, 0.01, 0.005, 0.005)

@@ -7,7 +7,8 @@ penalty −0.5/σ_l when no such cell exists (gmapping's ``score`` and ``likelih
 ``optimize`` is gmapping's hill climbing over ±lstep in x, y and ±astep in θ, halving the steps
 ``iterations`` times. ``proposal`` evaluates the likelihood (times the motion prior) on a grid
 around the match and returns the Gaussian fitted to it and its normaliser (the paper's improved
-proposal and weight).
+proposal and weight). ``beam_likelihoods`` gives each beam's log-likelihood term and ``gain_z`` the
+significance of one pose's gain over another's, summed over the beams (gmapping's ``matchEvidence``).
 
 Each beam carries a weight (a filter's confidence that it is a real surface; 1 without one) that
 scales its terms in the score and the log-likelihood, as a tempered likelihood p(z)^w.
@@ -41,11 +42,14 @@ def _state(table: NDArray[np.int32], vh: NDArray[np.int32], r: int, c: int) -> t
 
 
 @njit(cache=True)
-def _match(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.float32], ox: float, oy: float, res: float, ranges: NDArray[np.float64],
-           cos_a: NDArray[np.float64], sin_a: NDArray[np.float64], wts: NDArray[np.float64], mount: NDArray[np.float64],
-           px: float, py: float, pt: float, sigma: float, lsigma: float, kernel: int, free_delta: float
-           ) -> tuple[float, float, int]:
+def _match_terms(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.float32], ox: float, oy: float,
+                 res: float, ranges: NDArray[np.float64], cos_a: NDArray[np.float64], sin_a: NDArray[np.float64],
+                 wts: NDArray[np.float64], mount: NDArray[np.float64], px: float, py: float, pt: float, sigma: float,
+                 lsigma: float, kernel: int, free_delta: float, terms: NDArray[np.float64]) -> tuple[float, float, int]:
+    """(score, log-likelihood, beams matched) of the pose (px, py, pt), each beam's log-likelihood term written to
+    ``terms`` where it has a slot per beam."""
     inv = 1.0 / res
+    keep_terms = terms.shape[0] == ranges.shape[0]
     c = math.cos(pt)
     s = math.sin(pt)
     lx = px + c * mount[0] - s * mount[1]
@@ -119,13 +123,23 @@ def _match(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.floa
                     if d2 < best:
                         best = d2
                         found = True
+        term = wts[i] * (-best / lsigma) if found else wts[i] * no_hit
         if found:
             score += wts[i] * math.exp(-best / sigma)
             matched += 1
-            like += wts[i] * (-best / lsigma)
-        else:
-            like += wts[i] * no_hit
+        like += term
+        if keep_terms:
+            terms[i] = term
     return score, like, matched
+
+
+@njit(cache=True, inline="always")
+def _match(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.float32], ox: float, oy: float, res: float,
+           ranges: NDArray[np.float64], cos_a: NDArray[np.float64], sin_a: NDArray[np.float64], wts: NDArray[np.float64],
+           mount: NDArray[np.float64], px: float, py: float, pt: float, sigma: float, lsigma: float, kernel: int,
+           free_delta: float) -> tuple[float, float, int]:
+    return _match_terms(table, vh, sxy, ox, oy, res, ranges, cos_a, sin_a, wts, mount, px, py, pt, sigma, lsigma,
+                        kernel, free_delta, cos_a[:0])  # an empty view: no terms kept
 
 
 @njit(cache=True)
@@ -136,6 +150,44 @@ def likelihood_and_score(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: N
     """(score, log-likelihood, beams matched) of ``pose`` (map→base)."""
     return _match(table, vh, sxy, ox, oy, res, ranges, np.cos(angles), np.sin(angles), wts, mount,
                   pose[0], pose[1], pose[2], sigma, lsigma, kernel, free_delta)
+
+
+@njit(cache=True)
+def beam_likelihoods(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.float32], ox: float, oy: float,
+                     res: float, ranges: NDArray[np.float64], angles: NDArray[np.float64], wts: NDArray[np.float64],
+                     mount: NDArray[np.float64], pose: NDArray[np.float64], sigma: float, lsigma: float, kernel: int,
+                     free_delta: float) -> NDArray[np.float64]:
+    """Each beam's term of the log-likelihood of ``pose`` (their sum is :func:`likelihood_and_score`'s)."""
+    out = np.empty(ranges.shape[0])
+    _match_terms(table, vh, sxy, ox, oy, res, ranges, np.cos(angles), np.sin(angles), wts, mount, pose[0], pose[1],
+                 pose[2], sigma, lsigma, kernel, free_delta, out)
+    return out
+
+
+@njit(cache=True)
+def gain_z(gain: NDArray[np.float64], batches: int) -> float:
+    """How many standard errors the summed per-beam log-likelihood gain of one pose over another lies above
+    zero: Vuong's (1989) paired statistic for two models of the same observations, its standard error from the
+    sums of ``batches`` runs of consecutive beams (batch means, Schmeiser 1982), since neighbouring beams on one
+    surface err together and their spread alone would call a shift of noise significant. inf where every
+    batch gains the same (a gain without spread), 0 where nothing is gained."""
+    n = gain.shape[0]
+    b = min(batches, n)
+    total = 0.0
+    for i in range(n):
+        total += gain[i]
+    if b < 2 or total <= 0.0:
+        return 0.0 if total <= 0.0 else math.inf
+    sums = np.zeros(b)
+    q, r = divmod(n, b)  # np.array_split's runs: the first r one beam longer
+    for i in range(n):
+        sums[i // (q + 1) if i < r * (q + 1) else r + (i - r * (q + 1)) // q] += gain[i]
+    mean = total / b
+    ss = 0.0
+    for j in range(b):
+        ss += (sums[j] - mean) ** 2
+    se = math.sqrt(b * ss / (b - 1))
+    return total / se if se > 0.0 else math.inf
 
 
 @njit(cache=True)
@@ -157,15 +209,20 @@ def match_particles(tables: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArr
                     res: float, ranges: NDArray[np.float64], angles: NDArray[np.float64], wts: NDArray[np.float64],
                     mount: NDArray[np.float64], starts: NDArray[np.float64], sigma: float, lsigma: float, kernel: int,
                     free_delta: float, lstep: float, astep: float, iterations: int, minimum_score: float,
-                    targets: NDArray[np.float64], axis_x: float, axis_y: float, keep: float
-                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+                    targets: NDArray[np.float64], axis_x: float, axis_y: float, keep: float,
+                    odometric: NDArray[np.float64], batches: int
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                               NDArray[np.float64], NDArray[np.float64]]:
     """Every particle's update of gmapping's ``optimum`` path in one call: each particle ``i`` (map
     ``tables[i]``, pose ``starts[i]``) climbs to its match, keeps its start where the match scores at most
     ``minimum_score``, and gets the log-likelihood of the pose it keeps. With ``keep`` < 1 the match's position
     along the scan's weak axis (``axis_x``, ``axis_y``, base frame) keeps only ``keep`` of its difference from
     ``targets[i]`` (the particle's odometric pose), as :func:`~smokenav.algorithms.graphslam._odometry_along`
-    does for karto, and the likelihood is that of the fused pose. Returns (poses (P, 3), scores,
-    log-likelihoods, the matches before the fusion (P, 3))."""
+    does for karto, and the likelihood is that of the fused pose. With ``batches`` > 0 each particle's pose is
+    also set against its odometric pose ``odometric[i]``: how many standard errors the match's log-likelihood
+    gain over it lies above zero (:func:`gain_z`, ``batches`` runs of beams), and that pose's log-likelihood.
+    Returns (poses (P, 3), scores, log-likelihoods, the matches before the fusion (P, 3), the gains' z (P,),
+    the odometric poses' log-likelihoods (P,); both NaN without ``batches``)."""
     n = starts.shape[0]
     ca = np.cos(angles)
     sa = np.sin(angles)
@@ -173,6 +230,10 @@ def match_particles(tables: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArr
     raw = np.empty((n, 3))
     scores = np.empty(n)
     likes = np.empty(n)
+    zs = np.full(n, np.nan)
+    likes_o = np.full(n, np.nan)
+    at_match = np.empty(ranges.shape[0] if batches > 0 else 0)
+    at_odometry = np.empty_like(at_match)
     for i in range(n):
         best, score = _climb(tables[i], vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, starts[i], sigma, lsigma,
                              kernel, free_delta, lstep, astep, iterations)
@@ -185,12 +246,17 @@ def match_particles(tables: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArr
             centre = centre.copy()
             centre[0] -= wx * shift
             centre[1] -= wy * shift
-        _, like, _ = _match(tables[i], vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, centre[0], centre[1],
-                            centre[2], sigma, lsigma, kernel, free_delta)
+        _, like, _ = _match_terms(tables[i], vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, centre[0], centre[1],
+                                  centre[2], sigma, lsigma, kernel, free_delta, at_match)
+        if batches > 0:
+            o = odometric[i]
+            _, likes_o[i], _ = _match_terms(tables[i], vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, o[0], o[1],
+                                            o[2], sigma, lsigma, kernel, free_delta, at_odometry)
+            zs[i] = gain_z(at_match - at_odometry, batches)
         poses[i] = centre
         scores[i] = score
         likes[i] = like
-    return poses, scores, likes, raw
+    return poses, scores, likes, raw, zs, likes_o
 
 
 @njit(cache=True)
