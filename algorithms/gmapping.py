@@ -14,12 +14,15 @@ are resampled when N_eff < resampleThreshold·N, and the scan is written into ev
 Parameter names and defaults are ROS slam_gmapping's. The optimum path measured better on all three
 shared logs (ACES 0.052 vs 0.062 m over seeds 0-4; see the README).
 
-With ``matchEvidence`` the filter also asks whether its matches beat the odometry at all: each particle's
-match is set against its odometric pose in a paired test over the scan's beams (Vuong, "Likelihood ratio
-tests for model selection and non-nested hypotheses", Econometrica 1989; the standard error from batch
-means, Schmeiser 1982), and where the averaged significance falls below the threshold every particle takes
-its odometric pose. A match then only adds its own noise: with perfect wheels openslam_gmapping's matches
-random-walk away from the truth.
+With ``matchEvidence`` the filter also asks whether a match can beat the odometry at all. A witness, kept
+beside the particles, lays each scan at the odometric pose on a map of the odometry's own recent scans; the
+scan climbs there, and the log-likelihood gain of the match over the odometric pose, over the beams the map
+explains at both, is judged by a paired test (Vuong, "Likelihood ratio tests for model selection and
+non-nested hypotheses", Econometrica 1989; the standard error from batch means, Schmeiser 1982). Where the
+averaged significance, recent and over the whole run, falls below the threshold every particle takes its
+odometric pose, and if it does so at the first judgement the particles become the witness, so the warm-up's
+matches leave nothing behind. A match then only adds its own noise: with perfect wheels openslam_gmapping's
+matches random-walk away from the truth.
 """
 
 from __future__ import annotations
@@ -94,12 +97,12 @@ class GmappingParams:
         "match keeps only the share its variance there earns against the odometry's (its prior noise, 5 % per "
         "unit of motion), the rest going to the particle's odometric pose (not in openslam_gmapping)")
     matchEvidence: float = param(
-        1.0, "how much better than the odometry the matches must keep proving: at each update, how many standard "
-        "errors each particle's match gains in log-likelihood over its odometric pose (its pose at the last update "
-        "composed with the odometry since; beams in 16 runs, Vuong 1989), the median over the particles averaged "
-        "over about the last 10 updates; below this the scan cannot tell the matches from the odometry, whose "
-        "error is then the smaller, and every particle takes its odometric pose. 0: every match is taken, as "
-        "openslam_gmapping does", minimum=0.0)
+        1.0, "how much better than the odometry a match must keep proving: at each update, how many standard "
+        "errors a match gains in log-likelihood over the odometric pose on a map of the odometry's own last 10-20 "
+        "scans (over the beams that map explains at both poses; beams in 16 runs, Vuong 1989), averaged over "
+        "about the last 10 updates and over the whole run; where both are below this the scan cannot tell the "
+        "odometry from right, and every particle takes its odometric pose (all of them the odometry's path and "
+        "map, if so at the first judgement). 0: every match is taken, as openslam_gmapping does", minimum=0.0)
     proposal: Literal["gaussian", "optimum"] = param(
         "optimum", "optimum: take the match and weight by its likelihood (what openslam_gmapping's code, and so "
         "ROS slam_gmapping, does); gaussian: draw from the Gaussian fitted to likelihood x motion prior around the "
@@ -123,20 +126,24 @@ PRESETS: dict[str, GmappingParams] = {
 }
 
 
-# matchEvidence. A match's gain over the odometric pose is judged by the sums of runs of consecutive beams: a run
+# matchEvidence. The witness's test runs on the odometry's recent scans only, the older of two maps that are reset
+# in turn every EVIDENCE_WINDOW updates (so 10-20 scans, 10-20 m of path at the default linearUpdate): over a whole
+# run noisy wheels smear their map into double walls, and there the test fell to nothing (gen-loop-1 UTM-30LX
+# with the catalogue's wheel noise: z 0.32 in the median, 137 updates on the odometry, ATE 0.047 -> 0.585 m).
+# Only the beams the map explains at both poses count: a beam whose end meets no mapped cell has the fixed no-hit
+# term (NULL_LIKELIHOOD / lsigma = -6.7 against a few hundredths for a matched one), so a climb that brings one or
+# two onto the map made z about 1 whatever the rest did (exactly 1 when one run of beams carries the gain). A run
 # of 1/16 of the scan is 11-22 degrees of a 180-360 degree laser, longer than a surface's stretch of beams that
 # err together at a room's scale, and 16 sums still give the error with 15 degrees of freedom. The evidence is
 # the exponential average of the updates' z over EVIDENCE_MEMORY updates (their plain mean until that many are
-# seen), each z capped so that one revisit's large gain does not stand for ten updates, and it is judged once
-# the memory is full: judged from the third update on, the mrl-arena with the catalogue's default wheel noise
-# passed for ideal odometry at 11 of its 40 updates (ATE 0.0117 -> 0.0192 m), while the ideal arena gained only
-# 0.0065 -> 0.0050 m. Where the odometric pose is right and the map was built from such poses, a climb (from a
-# start drawn with the motion noise) seldom ends above it: the ideal development logs' evidence ends at 0.0-0.2
-# once the odometry is trusted, against 1.0-1.1 while the matches are taken (README, "Perfect wheels in gmapping").
+# seen), each z capped so that one large gain does not stand for ten updates, and it is judged once the memory is
+# full. On the 36 development logs (README, "Perfect wheels in gmapping") the ideal ones' evidence stayed under
+# 0.84 from the first judgement on (one open hall reached 1.75) and the ones with wheel noise never fell under 1.09.
 SIGNIFICANCE_BATCHES = 16
 EVIDENCE_MEMORY = 10
 EVIDENCE_WARMUP = 10
 EVIDENCE_CAP = 10.0
+EVIDENCE_WINDOW = 10
 
 
 @dataclass(eq=False)
@@ -204,7 +211,16 @@ class GmappingMapper:
         self.degenerate_updates = 0
         self.evidence: float | None = None  # the matches' averaged significance over the odometry (matchEvidence)
         self.evidence_updates = 0
+        self.evidence_sum = 0.0  # the capped z of every update so far (the odometry's quality over the whole run)
         self.odometric_updates = 0  # updates at which every particle took its odometric pose
+        # matchEvidence's witness: maps built from the odometry alone, the tables' last three rows: the whole path's
+        # (until the evidence's first judgement) and two of its recent updates, reset in turn every EVIDENCE_WINDOW
+        self.witness = params.matchEvidence > 0.0
+        self.witness_since = [0, 0]  # the update each recent map was last reset at
+        self.witness_whole = True  # the whole path's map is still kept
+        self.witness_at = np.zeros(3)  # the odometric pose at the last update
+        self.witness_node = 0  # its last node in the path tree
+        self.witness_adopted = False
         self.online_stamps: list[int] = []
         self.online: list[tuple[float, float, float]] = []
 
@@ -277,12 +293,12 @@ class GmappingMapper:
         sensor, ends = self._ends(np.zeros(3), b.reg)
         self.origin = (0.0, 0.0)
         self.ps = _Particles(z.copy(), z.copy(), np.zeros(P), np.zeros(P), np.zeros(P, np.int64),
-                             np.full((P, 1, 1), -1, np.int32))
+                             np.full((P + 3 * self.witness, 1, 1), -1, np.int32))
         lo = ends.min(axis=0) if ends.size else np.zeros(2)
         hi = ends.max(axis=0) if ends.size else np.zeros(2)
         self._ensure_extent(min(lo[0], sensor[0]), min(lo[1], sensor[1]), max(hi[0], sensor[0]), max(hi[1], sensor[1]))
         self._register(0, np.zeros(3), b)
-        self.ps.tables[1:] = self.ps.tables[0]  # one map, shared by every particle
+        self.ps.tables[1:] = self.ps.tables[0]  # one map, shared by every particle (and the witness)
         self.pool.recount(self.ps.tables)
         self.ps.node_pose.append((0.0, 0.0, 0.0))
         self.ps.node_parent.append(-1)
@@ -337,31 +353,37 @@ class GmappingMapper:
         free_delta = res * math.sqrt(2.0) if p.freeCellCheck else 0.0
         acc = self.since_update.as_array()
         prior_sigma = np.maximum(_motion_sigmas(acc, p.srr, p.srt, p.str, p.stt), [1e-3, 1e-3, 1e-3])
-        # bounds for the matcher's reads: the whole scan of every particle must be inside the tables
-        lp = se2_compose(ps.poses, self.mount)
+        witness = se2_compose(self.witness_at, acc)  # the odometry's own pose
+        # bounds for the matcher's reads: the whole scan of every particle (and the witness) must be inside the tables
+        lp = se2_compose(np.vstack((ps.poses, witness)), self.mount)
         reach = float(reg[:, 0].max()) if reg.size else 0.0
         self._ensure_extent(float(lp[:, 0].min()) - reach, float(lp[:, 1].min()) - reach,
                             float(lp[:, 0].max()) + reach, float(lp[:, 1].max()) + reach)
         ox, oy = self.origin
+        P = self._P
+        trusted = False
+        if self.witness:
+            trusted = self._odometry_trusted(self._witness_z(b, witness, free_delta))
+            if trusted and self.evidence_updates == EVIDENCE_WARMUP:
+                self._adopt_witness(witness)
         estimate = self._best()  # the particle whose match teaches the odometry's noise
         weak, keep, targets = self._weak_axis(b, acc)
         axis = weak[0] if weak is not None else np.array([1.0, 0.0])
         odometric = se2_compose(ps.at_update, np.broadcast_to(acc, ps.at_update.shape))
-        batches = SIGNIFICANCE_BATCHES if p.matchEvidence > 0.0 else 0
+        batches = SIGNIFICANCE_BATCHES if trusted else 0  # for the odometric poses' likelihoods
         if p.proposal == "optimum":  # every particle's match in one kernel call
-            poses, _, likes, raw, zs, likes_o = match_particles(
-                ps.tables, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount, ps.poses, p.sigma, p.lsigma,
+            poses, _, likes, raw, _, likes_o = match_particles(
+                ps.tables[:P], pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount, ps.poses, p.sigma, p.lsigma,
                 p.kernelSize, free_delta, p.lstep, p.astep, p.iterations, p.minimumScore, targets, float(axis[0]),
                 float(axis[1]), keep, odometric, batches)
             matched = raw[estimate].copy()
-            if batches and self._odometry_trusted(zs):
+            if trusted:
                 poses, likes = odometric.copy(), likes_o
             ps.poses = poses
             ps.weight += likes
             ps.weight_sum += likes
         else:
             centres = np.empty((self._P, 3))
-            zs = np.zeros(self._P)
             for i in range(self._P):
                 t = ps.tables[i]
                 start = ps.poses[i].copy()
@@ -373,12 +395,7 @@ class GmappingMapper:
                 if keep < 1.0 and score > p.minimumScore:
                     centre = along_axis(centre, targets[i], axis, keep)
                 centres[i] = centre
-                if batches:
-                    args = (t, pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount)
-                    zs[i] = gain_z(beam_likelihoods(*args, centre, p.sigma, p.lsigma, p.kernelSize, free_delta)
-                                   - beam_likelihoods(*args, odometric[i], p.sigma, p.lsigma, p.kernelSize,
-                                                      free_delta), batches)
-            if batches and self._odometry_trusted(zs):
+            if trusted:
                 centres = odometric.copy()
             for i in range(self._P):
                 mean, cov, logeta = proposal(ps.tables[i], pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount,
@@ -418,7 +435,7 @@ class GmappingMapper:
             ps.poses = ps.poses[idx].copy()
             ps.weight = np.zeros(self._P)
             ps.weight_sum = ps.weight_sum[idx].copy()
-            ps.tables = ps.tables[idx].copy()
+            ps.tables[:P] = ps.tables[idx]  # the witness's row stays
             parents = parents[idx]
             pl.recount(ps.tables)
             self.resamplings += 1
@@ -430,16 +447,81 @@ class GmappingMapper:
         ps.at_update = ps.poses.copy()
         for i in range(self._P):
             self._register(i, ps.poses[i], b)
+        if self.witness:
+            self._register_witness(witness, b)
+            if self.evidence_updates < EVIDENCE_WARMUP:  # its path, for the particles to take at the first judgement
+                ps.node_pose.append((float(witness[0]), float(witness[1]), float(witness[2])))
+                ps.node_parent.append(self.witness_node)
+                self.witness_node = len(ps.node_pose) - 1
+            self.witness_at = witness
         self.tiles_peak = max(self.tiles_peak, pl.capacity - int(pl.top[0]))
 
-    def _odometry_trusted(self, zs: NDArray[np.float64]) -> bool:
-        """Whether the matches, by this update's z (each particle's, :func:`gain_z`) added to the evidence, have
-        stopped proving better than the odometry (``matchEvidence``); counted in ``odometric_updates``."""
-        z = float(np.median(np.minimum(zs, EVIDENCE_CAP)))
+    def _witness_z(self, b: _Beams, pose: NDArray[np.float64], free_delta: float) -> float:
+        """How far a match beats the odometry on the odometry's own map (:func:`gain_z`): the scan climbs from the
+        odometric pose ``pose`` on the witness's map, built from the odometry alone, and its log-likelihood gain
+        there is judged. The witness is independent of the particles, so what they took cannot vouch for itself."""
+        assert self.ps is not None
+        p, pl = self.p, self.pool
+        older = int(np.argmin(self.witness_since))
+        t = self.ps.tables[self._P + 1 + older]
+        args = (t, pl.vh, pl.sxy, self.origin[0], self.origin[1], p.delta, b.ranges, b.angles, b.weights, self.mount)
+        best, _ = optimize(*args, pose, p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep, p.iterations)
+        gain = (beam_likelihoods(*args, best, p.sigma, p.lsigma, p.kernelSize, free_delta, True)
+                - beam_likelihoods(*args, pose, p.sigma, p.lsigma, p.kernelSize, free_delta, True))
+        gain = gain[np.isfinite(gain)]  # the beams the map explains at both poses
+        return gain_z(gain, SIGNIFICANCE_BATCHES)
+
+    def _adopt_witness(self, pose: NDArray[np.float64]) -> None:
+        """At the evidence's first judgement, trusted: every particle becomes the witness (its map, path and pose),
+        so the warm-up's matched updates leave no error behind."""
+        ps = self.ps
+        assert ps is not None
+        P = self._P
+        ps.tables[:P] = ps.tables[P]
+        ps.node[:] = self.witness_node
+        ps.at_update[:] = self.witness_at
+        ps.poses[:] = pose
+        ps.weight[:] = 0.0
+        ps.weight_sum[:] = 0.0
+        self.pool.recount(ps.tables)
+        self.witness_adopted = True
+
+    def _register_witness(self, pose: NDArray[np.float64], b: _Beams) -> None:
+        """The scan into the witness's maps at the odometric pose; every EVIDENCE_WINDOW updates the older recent
+        map starts again, and the whole path's map is let go once the evidence has first been judged."""
+        ps = self.ps
+        assert ps is not None
+        P = self._P
+        freed = False
+        if self.witness_whole and self.evidence_updates >= EVIDENCE_WARMUP:
+            ps.tables[P] = -1
+            self.witness_whole = False
+            freed = True
+        if self.updates % EVIDENCE_WINDOW == 0:
+            older = int(np.argmin(self.witness_since))
+            ps.tables[P + 1 + older] = -1
+            self.witness_since[older] = self.updates
+            freed = True
+        if freed:
+            self.pool.recount(ps.tables)
+        if self.witness_whole:
+            self._register(P, pose, b)
+        self._register(P + 1, pose, b)
+        self._register(P + 2, pose, b)
+
+    def _odometry_trusted(self, z: float) -> bool:
+        """Whether the matches, by this update's z on the witness's map (:meth:`_witness_z`) added to the
+        evidence, have stopped proving better than the odometry (``matchEvidence``), both over about the last
+        EVIDENCE_MEMORY updates and over the whole run so far; counted in ``odometric_updates``."""
+        z = min(z, EVIDENCE_CAP)
         self.evidence_updates += 1
+        self.evidence_sum += z
         a = 1.0 / min(self.evidence_updates, EVIDENCE_MEMORY)  # the plain mean until the memory is full
         self.evidence = z if self.evidence is None else (1.0 - a) * self.evidence + a * z
-        trusted = self.evidence_updates >= EVIDENCE_WARMUP and self.evidence < self.p.matchEvidence
+        # recent and whole-run: wheels are the robot's and do not turn perfect, so a stretch where the scan sees
+        # too little to tell them from right (ACES: 11 of 430 updates) does not trust wheels it has seen err
+        trusted = (self.evidence_updates >= EVIDENCE_WARMUP and self.evidence < self.p.matchEvidence
+                   and self.evidence_sum < self.p.matchEvidence * self.evidence_updates)
         self.odometric_updates += trusted
         return trusted
 
@@ -503,6 +585,8 @@ class GmappingMapper:
                                 "tiles_peak_mb": self.tiles_peak * self.pool.bytes() / self.pool.capacity / 2**20}
         if self.evidence is not None:  # the matches' evidence over the odometry at the end (matchEvidence)
             info["match_evidence"] = self.evidence
+            info["witness_adopted"] = self.witness_adopted
+            info["match_evidence_run"] = self.evidence_sum / max(self.evidence_updates, 1)  # the whole run's mean z
         noise = self.odometry_noise.noise() if self.p.weakAxisFusion else None
         if noise is not None:  # what the fusion learned of the odometry (the loop gate's form, as karto's run.json)
             info["odometry_noise"] = noise.summary()

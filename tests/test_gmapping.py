@@ -390,6 +390,22 @@ def test_each_particle_s_match_is_set_against_its_odometric_pose() -> None:
     assert np.array_equal(poses0, poses) and np.array_equal(likes0, likes)  # the comparison changes nothing
 
 
+def test_beam_terms_mark_the_beams_no_map_cell_explains() -> None:
+    """With ``nan_unmatched`` a beam whose end no mapped cell near it matches is NaN (its plain term is the fixed
+    no-hit one, -0.5 / lsigma) and every other beam's term is the plain one: the witness's test of the odometry
+    compares only the beams both poses' scans lay on the map."""
+    true, a, r, pool, table, ox, oy = _room_map()
+    args = (table, pool.vh, pool.sxy, ox, oy, 0.05, r, a, np.ones(len(a)), np.zeros(3))
+    pose = true.as_array() + [0.0, 0.0, 0.6]  # turned: the ends fall off the walls where the room's corners are
+    plain = beam_likelihoods(*args, pose, 0.05, 0.075, 1, 0.0)
+    marked = beam_likelihoods(*args, pose, 0.05, 0.075, 1, 0.0, True)
+    off = np.isnan(marked)
+    assert 0 < off.sum() < len(a), off.sum()
+    assert np.all(plain[off] == -0.5 / 0.075) and np.array_equal(marked[~off], plain[~off])
+    assert not np.any(plain[~off] == -0.5 / 0.075)
+    assert np.isnan(beam_likelihoods(*args, true.as_array(), 0.05, 0.075, 1, 0.0, True)).sum() < 0.1 * len(a)
+
+
 def test_motion_noise_grows_with_motion_as_gmapping_draws_it() -> None:
     assert _motion_sigmas(np.zeros(3), 0.1, 0.2, 0.1, 0.2).tolist() == [0.0, 0.0, 0.0]
     sx, sy, st = _motion_sigmas(np.array([1.0, 0.0, 0.5]), 0.1, 0.2, 0.1, 0.2)
@@ -427,8 +443,11 @@ def test_sonar_only_gmapping_corrects_odometry_error_in_the_arena() -> None:
 
 
 def test_gmapping_keeps_perfect_wheels_and_takes_its_matches_past_noisy_ones() -> None:
-    """``matchEvidence``. On the ideal mrl-arena the matches gain over the odometric poses no more than fitting
-    noise does, so from the evidence's first judgement on every update takes the odometric pose. With the
+    """``matchEvidence``. On the ideal mrl-arena a match on the odometry's own recent map gains over the
+    odometric pose no more than fitting noise does, so at the evidence's first judgement every particle becomes
+    the witness (the warm-up's matches leave no error: the path is the odometry's, ATE under 1 mm where
+    openslam_gmapping's matches leave 7 mm) and every later update takes the odometric pose. The witness never
+    looks at the particles, so its evidence is the same bit for bit whatever the filter's seed. With the
     catalogue's default wheel noise the matches keep proving better, every update takes them, and they correct
     the wheels (ATE under 0.6 x dead reckoning's, which the odometry baseline cannot pass)."""
     from smokenav.algorithms.gmapping import EVIDENCE_WARMUP
@@ -442,7 +461,10 @@ def test_gmapping_keeps_perfect_wheels_and_takes_its_matches_past_noisy_ones() -
         info = res.output.info
         if not effects:
             assert info["odometric_updates"] == info["updates"] - EVIDENCE_WARMUP > 20, info
-            assert info["match_evidence"] < GmappingParams().matchEvidence
+            assert info["match_evidence"] < GmappingParams().matchEvidence and info["witness_adopted"], info
+            assert ate(res.output.trajectory, sim.truth).translation_m.rmse < 1e-3
+            other = run_mapper(log, Stage("gmapping", GmappingMapper, GmappingParams()), seed=1).output.info
+            assert other["match_evidence"] == info["match_evidence"], (other, info)
         else:
             assert info["odometric_updates"] == 0 and info["match_evidence"] > GmappingParams().matchEvidence, info
             odo = run_mapper(log, Stage("odometry", OdometryMapper, OdometryMapper.Params()), seed=0)

@@ -45,9 +45,10 @@ def _state(table: NDArray[np.int32], vh: NDArray[np.int32], r: int, c: int) -> t
 def _match_terms(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.float32], ox: float, oy: float,
                  res: float, ranges: NDArray[np.float64], cos_a: NDArray[np.float64], sin_a: NDArray[np.float64],
                  wts: NDArray[np.float64], mount: NDArray[np.float64], px: float, py: float, pt: float, sigma: float,
-                 lsigma: float, kernel: int, free_delta: float, terms: NDArray[np.float64]) -> tuple[float, float, int]:
+                 lsigma: float, kernel: int, free_delta: float, terms: NDArray[np.float64], nan_unmatched: bool
+                 ) -> tuple[float, float, int]:
     """(score, log-likelihood, beams matched) of the pose (px, py, pt), each beam's log-likelihood term written to
-    ``terms`` where it has a slot per beam."""
+    ``terms`` where it has a slot per beam (NaN for a beam no cell matched, with ``nan_unmatched``)."""
     inv = 1.0 / res
     keep_terms = terms.shape[0] == ranges.shape[0]
     c = math.cos(pt)
@@ -129,7 +130,7 @@ def _match_terms(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[n
             matched += 1
         like += term
         if keep_terms:
-            terms[i] = term
+            terms[i] = term if found or not nan_unmatched else np.nan
     return score, like, matched
 
 
@@ -139,7 +140,7 @@ def _match(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.floa
            mount: NDArray[np.float64], px: float, py: float, pt: float, sigma: float, lsigma: float, kernel: int,
            free_delta: float) -> tuple[float, float, int]:
     return _match_terms(table, vh, sxy, ox, oy, res, ranges, cos_a, sin_a, wts, mount, px, py, pt, sigma, lsigma,
-                        kernel, free_delta, cos_a[:0])  # an empty view: no terms kept
+                        kernel, free_delta, cos_a[:0], False)  # an empty view: no terms kept
 
 
 @njit(cache=True)
@@ -156,11 +157,12 @@ def likelihood_and_score(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: N
 def beam_likelihoods(table: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArray[np.float32], ox: float, oy: float,
                      res: float, ranges: NDArray[np.float64], angles: NDArray[np.float64], wts: NDArray[np.float64],
                      mount: NDArray[np.float64], pose: NDArray[np.float64], sigma: float, lsigma: float, kernel: int,
-                     free_delta: float) -> NDArray[np.float64]:
-    """Each beam's term of the log-likelihood of ``pose`` (their sum is :func:`likelihood_and_score`'s)."""
+                     free_delta: float, nan_unmatched: bool = False) -> NDArray[np.float64]:
+    """Each beam's term of the log-likelihood of ``pose`` (their sum is :func:`likelihood_and_score`'s); NaN for a
+    beam that no map cell near its end matched, with ``nan_unmatched`` (its term is then the fixed no-hit one)."""
     out = np.empty(ranges.shape[0])
     _match_terms(table, vh, sxy, ox, oy, res, ranges, np.cos(angles), np.sin(angles), wts, mount, pose[0], pose[1],
-                 pose[2], sigma, lsigma, kernel, free_delta, out)
+                 pose[2], sigma, lsigma, kernel, free_delta, out, nan_unmatched)
     return out
 
 
@@ -247,11 +249,11 @@ def match_particles(tables: NDArray[np.int32], vh: NDArray[np.int32], sxy: NDArr
             centre[0] -= wx * shift
             centre[1] -= wy * shift
         _, like, _ = _match_terms(tables[i], vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, centre[0], centre[1],
-                                  centre[2], sigma, lsigma, kernel, free_delta, at_match)
+                                  centre[2], sigma, lsigma, kernel, free_delta, at_match, False)
         if batches > 0:
             o = odometric[i]
             _, likes_o[i], _ = _match_terms(tables[i], vh, sxy, ox, oy, res, ranges, ca, sa, wts, mount, o[0], o[1],
-                                            o[2], sigma, lsigma, kernel, free_delta, at_odometry)
+                                            o[2], sigma, lsigma, kernel, free_delta, at_odometry, False)
             zs[i] = gain_z(at_match - at_odometry, batches)
         poses[i] = centre
         scores[i] = score
