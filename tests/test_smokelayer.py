@@ -424,7 +424,9 @@ def test_dense_smoke_is_an_almost_solid_obstacle_and_light_smoke_scatters() -> N
 def test_gmapping_loses_its_pose_in_smoke_and_the_layer_keeps_it() -> None:
     """End to end on the r32 trial with smoke in the last zone: gmapping alone drifts by metres; behind the
     probabilistic layer it stays within a quarter of that. The odometry baseline would pass neither half:
-    its ATE is zero here (ideal odometry), so this is a test of the layer, not of dead reckoning."""
+    its ATE is zero here (ideal odometry), so this is a test of the layer, not of dead reckoning. gmapping takes
+    every match here (``matchEvidence=0``, openslam_gmapping's rule): by default it finds these perfect wheels
+    perfect and follows them (ATE 1e-9 m), smoke or not, and the trial would then test nothing of the layer."""
     from smokenav.algorithms.gmapping import GmappingMapper
     from smokenav.algorithms.runner import Stage, run_mapper
     from smokenav.datasets.open import open_log, simulated_log, simulation_truth
@@ -435,7 +437,7 @@ def test_gmapping_loses_its_pose_in_smoke_and_the_layer_keeps_it() -> None:
 
     bag = simulated_log("sim:r32-arena:smoke-late-1", cache_dir())
     truth = Trajectory2D.from_tum(simulation_truth(bag)[1])
-    mapper = Stage("gmapping", GmappingMapper, GmappingMapper.Params())
+    mapper = Stage("gmapping", GmappingMapper, GmappingMapper.Params(matchEvidence=0.0))
     alone = ate(run_mapper(open_log(bag), mapper, 0).output.trajectory, truth).translation_m.rmse
     layer = Stage("smokenav-prob", SmokeNavProbFilter, SmokeNavProbParams())
     fused = ate(run_mapper(open_log(bag), mapper, 0, [layer]).output.trajectory, truth).translation_m.rmse
