@@ -43,7 +43,7 @@ from smokenav.core.trajectory import Trajectory2D
 from . import kernels
 from .api import MapperOutput, SensorSetup
 from .degeneracy import MATCH_VAR_R, PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
-from .kernels.gmatch import beam_likelihoods, gain_z, match_particles, optimize, proposal
+from .kernels.gmatch import beam_likelihoods, gain_z, likelihood_and_score, match_particles, optimize, proposal
 from .kernels.gridmap import crop_box
 from .kernels.sharedgrid import TILE, UNIT, TilePool, occupancy_image, register_scan
 from .loopgate import LoopGate, motion_units
@@ -370,18 +370,30 @@ class GmappingMapper:
         weak, keep, targets = self._weak_axis(b, acc)
         axis = weak[0] if weak is not None else np.array([1.0, 0.0])
         odometric = se2_compose(ps.at_update, np.broadcast_to(acc, ps.at_update.shape))
-        batches = SIGNIFICANCE_BATCHES if trusted else 0  # for the odometric poses' likelihoods
-        if p.proposal == "optimum":  # every particle's match in one kernel call
-            poses, _, likes, raw, _, likes_o = match_particles(
+        matched = None
+        if trusted and p.weakAxisFusion:  # every particle takes its odometric pose: only the estimate's match is
+            start = ps.poses[estimate]  # wanted, for what the fusion learns of the odometry's noise
+            best, score = optimize(ps.tables[estimate], pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount, start,
+                                   p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep, p.iterations)
+            matched = best if score > p.minimumScore else start.copy()
+        if p.proposal == "optimum" and trusted:  # the odometric poses, weighted by their likelihoods
+            likes = np.array([likelihood_and_score(ps.tables[i], pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount,
+                                                   odometric[i], p.sigma, p.lsigma, p.kernelSize, free_delta)[1]
+                              for i in range(P)])
+            ps.poses = odometric.copy()
+            ps.weight += likes
+            ps.weight_sum += likes
+        elif p.proposal == "optimum":  # every particle's match in one kernel call
+            poses, _, likes, raw, _, _ = match_particles(
                 ps.tables[:P], pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount, ps.poses, p.sigma, p.lsigma,
                 p.kernelSize, free_delta, p.lstep, p.astep, p.iterations, p.minimumScore, targets, float(axis[0]),
-                float(axis[1]), keep, odometric, batches)
+                float(axis[1]), keep, odometric, 0)
             matched = raw[estimate].copy()
-            if trusted:
-                poses, likes = odometric.copy(), likes_o
             ps.poses = poses
             ps.weight += likes
             ps.weight_sum += likes
+        elif trusted:
+            centres = odometric.copy()
         else:
             centres = np.empty((self._P, 3))
             for i in range(self._P):
@@ -395,8 +407,7 @@ class GmappingMapper:
                 if keep < 1.0 and score > p.minimumScore:
                     centre = along_axis(centre, targets[i], axis, keep)
                 centres[i] = centre
-            if trusted:
-                centres = odometric.copy()
+        if p.proposal == "gaussian":
             for i in range(self._P):
                 mean, cov, logeta = proposal(ps.tables[i], pl.vh, pl.sxy, ox, oy, res, rr, aa, ww, self.mount,
                                              centres[i], odometric[i], prior_sigma, p.sigma, p.lsigma, p.kernelSize,
