@@ -43,12 +43,15 @@ from smokenav.core.trajectory import Trajectory2D
 from . import kernels
 from .api import MapperOutput, SensorSetup
 from .degeneracy import MATCH_VAR_R, PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
-from .kernels.gmatch import beam_likelihoods, gain_z, likelihood_and_score, match_particles, optimize, proposal
+from .evidence import EvidenceRule, MatchEvidence, RecentMaps
+from .kernels.gmatch import beam_likelihoods, likelihood_and_score, match_particles, optimize, proposal
 from .kernels.gridmap import crop_box
-from .kernels.sharedgrid import TILE, UNIT, TilePool, occupancy_image, register_scan
+from .kernels.significance import gain_z
+from .kernels.sharedgrid import TilePool, occupancy_image
 from .loopgate import LoopGate, motion_units
 from .params import param, validate
 from .poses import OdometryDelta, ScanPoses
+from .tilemaps import TileBeams, grow_tables, register_tiles, scan_ends, tile_beams
 
 
 @dataclass(frozen=True, slots=True)
@@ -158,16 +161,6 @@ class _Particles:
     node_parent: list[int] = field(default_factory=list)
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class _Beams:
-    ranges: NDArray[np.float64]  # matching beams
-    angles: NDArray[np.float64]
-    weights: NDArray[np.float64]
-    reg: NDArray[np.float64]  # (N, 2) registration beams: range (cut to the usable range), angle
-    reg_hit: NDArray[np.bool_]
-    reg_weight: NDArray[np.int32]  # fixed point, UNIT = 1
-
-
 def _motion_sigmas(d: NDArray[np.float64], srr: float, srt: float, str_: float, stt: float) -> NDArray[np.float64]:
     """Standard deviations of gmapping's motion model for increments d (…, 3) in the old robot frame."""
     sxy = 0.3 * srr
@@ -209,14 +202,14 @@ class GmappingMapper:
         self.tiles_peak = 0  # most tiles in use after an update (the maps' share of the memory)
         self.odometry_noise = LoopGate(0.0)  # the updates' residuals (weakAxisFusion); see the note at add()
         self.degenerate_updates = 0
-        self.evidence: float | None = None  # the matches' averaged significance over the odometry (matchEvidence)
-        self.evidence_updates = 0
-        self.evidence_sum = 0.0  # the capped z of every update so far (the odometry's quality over the whole run)
-        self.odometric_updates = 0  # updates at which every particle took its odometric pose
+        # the matches' averaged significance over the odometry (matchEvidence); its trusted updates are those at
+        # which every particle took its odometric pose
+        rule = EvidenceRule(params.matchEvidence, EVIDENCE_MEMORY, EVIDENCE_WARMUP, EVIDENCE_CAP, EVIDENCE_WINDOW)
+        self.evidence = MatchEvidence(rule)
         # matchEvidence's witness: maps built from the odometry alone, the tables' last three rows: the whole path's
         # (until the evidence's first judgement) and two of its recent updates, reset in turn every EVIDENCE_WINDOW
         self.witness = params.matchEvidence > 0.0
-        self.witness_since = [0, 0]  # the update each recent map was last reset at
+        self.recent = RecentMaps(EVIDENCE_WINDOW)
         self.witness_whole = True  # the whole path's map is still kept
         self.witness_at = np.zeros(3)  # the odometric pose at the last update
         self.witness_node = 0  # its last node in the path tree
@@ -225,69 +218,24 @@ class GmappingMapper:
         self.online: list[tuple[float, float, float]] = []
 
     # --- helpers -----------------------------------------------------------------
-    def _beams(self, frame: Frame) -> _Beams:
-        """Matching beams (ranges, angles, weights) and registration beams (ranges and angles, hit flags,
-        fixed-point hit weights), laser frame. Weights are the filter's per-beam confidence, 1 without one."""
-        g = frame.scan.geometry
-        r = frame.scan.ranges.astype(np.float64)
-        a = g.angles()
-        with np.errstate(invalid="ignore"):
-            hit = np.isfinite(r) & (r >= g.range_min) & (r < self.usable)
-            clear = np.isfinite(r) & (r >= self.usable) & (r <= self.max_range)
-            if self.p.clearNoReturns:
-                clear |= np.isposinf(r)
-        use = hit.copy()
-        if self.p.lskip > 0:
-            use &= (np.arange(r.size) % (self.p.lskip + 1)) == 0
-        c = (np.ones(r.size) if frame.beam_confidence is None
-             else np.clip(np.nan_to_num(frame.beam_confidence.astype(np.float64), nan=1.0), 0.0, 1.0))
-        reg = hit | clear
-        reg_r = np.where(hit, r, self.usable)[reg]
-        return _Beams(r[use], a[use], np.ascontiguousarray(c[use]), np.column_stack((reg_r, a[reg])), hit[reg],
-                      np.rint(c[reg] * UNIT).astype(np.int32))
+    def _beams(self, frame: Frame) -> TileBeams:
+        return tile_beams(frame, self.usable, self.max_range, self.p.clearNoReturns, self.p.lskip)
 
     def _ends(self, pose: NDArray[np.float64], reg: NDArray[np.float64]) -> tuple[tuple[float, float], NDArray[np.float64]]:
-        lp = se2_compose(pose, self.mount)
-        ang = lp[2] + reg[:, 1]
-        ends = np.column_stack((lp[0] + reg[:, 0] * np.cos(ang), lp[1] + reg[:, 0] * np.sin(ang)))
-        return (float(lp[0]), float(lp[1])), ends
+        return scan_ends(pose, self.mount, reg)
 
     def _ensure_extent(self, xmin: float, ymin: float, xmax: float, ymax: float) -> None:
         assert self.ps is not None
-        t = self.ps.tables
-        side = TILE * self.p.delta
-        ox, oy = self.origin
-        th, tw = t.shape[1:]
-        x1, y1 = ox + tw * side, oy + th * side
-        if xmin >= ox + side and ymin >= oy + side and xmax <= x1 - side and ymax <= y1 - side:
-            return
-        margin = 20.0
-        nox = ox if xmin >= ox + side else math.floor((xmin - margin) / side) * side
-        noy = oy if ymin >= oy + side else math.floor((ymin - margin) / side) * side
-        nx1 = x1 if xmax <= x1 - side else math.ceil((xmax + margin) / side) * side
-        ny1 = y1 if ymax <= y1 - side else math.ceil((ymax + margin) / side) * side
-        dx, dy = int(round((ox - nox) / side)), int(round((oy - noy) / side))
-        ntw, nth = int(round((nx1 - nox) / side)), int(round((ny1 - noy) / side))
-        new = np.full((t.shape[0], nth, ntw), -1, np.int32)
-        new[:, dy:dy + th, dx:dx + tw] = t
-        self.ps.tables = new
-        self.origin = (nox, noy)
+        grown = grow_tables(self.ps.tables, self.origin, self.p.delta, (xmin, ymin, xmax, ymax))
+        if grown is not None:
+            self.ps.tables, self.origin = grown
 
-    def _register(self, i: int, pose: NDArray[np.float64], b: _Beams) -> None:
+    def _register(self, i: int, pose: NDArray[np.float64], b: TileBeams) -> None:
         assert self.ps is not None
         sensor, ends = self._ends(pose, b.reg)
-        if ends.shape[0] == 0:
-            return
-        pl = self.pool
-        done = 0
-        while done < ends.shape[0]:
-            done = register_scan(self.ps.tables[i], pl.vh, pl.sxy, pl.ref, pl.free, pl.top, self.origin[0],
-                                 self.origin[1], self.p.delta, sensor[0], sensor[1], ends, b.reg_hit, b.reg_weight,
-                                 done, self.p.maps == "shared")
-            if done < ends.shape[0]:
-                pl.reserve(int(pl.top[0]) + 4096)  # ran short of free tiles: grow and go on
+        register_tiles(self.ps.tables[i], self.pool, self.origin, self.p.delta, sensor, ends, b, self.p.maps == "shared")
 
-    def _start(self, b: _Beams) -> None:
+    def _start(self, b: TileBeams) -> None:
         P = self._P
         z = np.zeros((P, 3))
         sensor, ends = self._ends(np.zeros(3), b.reg)
@@ -343,7 +291,7 @@ class GmappingMapper:
         assert self.ps is not None
         return int(np.argmax(self.ps.weight_sum))
 
-    def _update(self, b: _Beams) -> None:
+    def _update(self, b: TileBeams) -> None:
         p = self.p
         rr, aa, ww, reg = b.ranges, b.angles, b.weights, b.reg
         ps = self.ps
@@ -363,8 +311,8 @@ class GmappingMapper:
         P = self._P
         trusted = False
         if self.witness:
-            trusted = self._odometry_trusted(self._witness_z(b, witness, free_delta))
-            if trusted and self.evidence_updates == EVIDENCE_WARMUP:
+            trusted = self.evidence.judge(self._witness_z(b, witness, free_delta))
+            if trusted and self.evidence.first_judgement:
                 self._adopt_witness(witness)
         estimate = self._best()  # the particle whose match teaches the odometry's noise
         weak, keep, targets = self._weak_axis(b, acc)
@@ -460,21 +408,20 @@ class GmappingMapper:
             self._register(i, ps.poses[i], b)
         if self.witness:
             self._register_witness(witness, b)
-            if self.evidence_updates < EVIDENCE_WARMUP:  # its path, for the particles to take at the first judgement
+            if self.evidence.warming_up:  # its path, for the particles to take at the first judgement
                 ps.node_pose.append((float(witness[0]), float(witness[1]), float(witness[2])))
                 ps.node_parent.append(self.witness_node)
                 self.witness_node = len(ps.node_pose) - 1
             self.witness_at = witness
         self.tiles_peak = max(self.tiles_peak, pl.capacity - int(pl.top[0]))
 
-    def _witness_z(self, b: _Beams, pose: NDArray[np.float64], free_delta: float) -> float:
+    def _witness_z(self, b: TileBeams, pose: NDArray[np.float64], free_delta: float) -> float:
         """How far a match beats the odometry on the odometry's own map (:func:`gain_z`): the scan climbs from the
         odometric pose ``pose`` on the witness's map, built from the odometry alone, and its log-likelihood gain
         there is judged. The witness is independent of the particles, so what they took cannot vouch for itself."""
         assert self.ps is not None
         p, pl = self.p, self.pool
-        older = int(np.argmin(self.witness_since))
-        t = self.ps.tables[self._P + 1 + older]
+        t = self.ps.tables[self._P + 1 + self.recent.older]
         args = (t, pl.vh, pl.sxy, self.origin[0], self.origin[1], p.delta, b.ranges, b.angles, b.weights, self.mount)
         best, _ = optimize(*args, pose, p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep, p.iterations)
         gain = (beam_likelihoods(*args, best, p.sigma, p.lsigma, p.kernelSize, free_delta, True)
@@ -497,21 +444,20 @@ class GmappingMapper:
         self.pool.recount(ps.tables)
         self.witness_adopted = True
 
-    def _register_witness(self, pose: NDArray[np.float64], b: _Beams) -> None:
+    def _register_witness(self, pose: NDArray[np.float64], b: TileBeams) -> None:
         """The scan into the witness's maps at the odometric pose; every EVIDENCE_WINDOW updates the older recent
         map starts again, and the whole path's map is let go once the evidence has first been judged."""
         ps = self.ps
         assert ps is not None
         P = self._P
         freed = False
-        if self.witness_whole and self.evidence_updates >= EVIDENCE_WARMUP:
+        if self.witness_whole and not self.evidence.warming_up:
             ps.tables[P] = -1
             self.witness_whole = False
             freed = True
-        if self.updates % EVIDENCE_WINDOW == 0:
-            older = int(np.argmin(self.witness_since))
-            ps.tables[P + 1 + older] = -1
-            self.witness_since[older] = self.updates
+        reset = self.recent.due(self.updates)
+        if reset is not None:
+            ps.tables[P + 1 + reset] = -1
             freed = True
         if freed:
             self.pool.recount(ps.tables)
@@ -520,23 +466,7 @@ class GmappingMapper:
         self._register(P + 1, pose, b)
         self._register(P + 2, pose, b)
 
-    def _odometry_trusted(self, z: float) -> bool:
-        """Whether the matches, by this update's z on the witness's map (:meth:`_witness_z`) added to the
-        evidence, have stopped proving better than the odometry (``matchEvidence``), both over about the last
-        EVIDENCE_MEMORY updates and over the whole run so far; counted in ``odometric_updates``."""
-        z = min(z, EVIDENCE_CAP)
-        self.evidence_updates += 1
-        self.evidence_sum += z
-        a = 1.0 / min(self.evidence_updates, EVIDENCE_MEMORY)  # the plain mean until the memory is full
-        self.evidence = z if self.evidence is None else (1.0 - a) * self.evidence + a * z
-        # recent and whole-run: wheels are the robot's and do not turn perfect, so a stretch where the scan sees
-        # too little to tell them from right (ACES: 11 of 430 updates) does not trust wheels it has seen err
-        trusted = (self.evidence_updates >= EVIDENCE_WARMUP and self.evidence < self.p.matchEvidence
-                   and self.evidence_sum < self.p.matchEvidence * self.evidence_updates)
-        self.odometric_updates += trusted
-        return trusted
-
-    def _weak_axis(self, b: _Beams, acc: NDArray[np.float64]
+    def _weak_axis(self, b: TileBeams, acc: NDArray[np.float64]
                    ) -> tuple[tuple[NDArray[np.float64], float] | None, float, NDArray[np.float64]]:
         """The scan's weak axis (base frame) and the match's variance along it (None: ``weakAxisFusion`` off),
         the share ``keep`` of its position there that a match keeps (1: all, the scan fixes that axis at least
@@ -592,12 +522,13 @@ class GmappingMapper:
         info: dict[str, Any] = {"updates": self.updates, "resamplings": self.resamplings,
                                 "tiles": self.pool.capacity, "tile_pool_mb": self.pool.bytes() / 2**20,
                                 "tiles_peak": self.tiles_peak, "degenerate_updates": self.degenerate_updates,
-                                "odometric_updates": self.odometric_updates,
+                                "odometric_updates": self.evidence.trusted_updates,
                                 "tiles_peak_mb": self.tiles_peak * self.pool.bytes() / self.pool.capacity / 2**20}
-        if self.evidence is not None:  # the matches' evidence over the odometry at the end (matchEvidence)
-            info["match_evidence"] = self.evidence
+        ev = self.evidence
+        if ev.value is not None:  # the matches' evidence over the odometry at the end (matchEvidence)
+            info["match_evidence"] = ev.value
             info["witness_adopted"] = self.witness_adopted
-            info["match_evidence_run"] = self.evidence_sum / max(self.evidence_updates, 1)  # the whole run's mean z
+            info["match_evidence_run"] = ev.run_mean  # the whole run's mean z
         noise = self.odometry_noise.noise() if self.p.weakAxisFusion else None
         if noise is not None:  # what the fusion learned of the odometry (the loop gate's form, as karto's run.json)
             info["odometry_noise"] = noise.summary()

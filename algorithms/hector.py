@@ -39,13 +39,16 @@ from smokenav.core.log import Frame
 
 from . import kernels
 from .api import MapperOutput, SensorSetup
-from .beams import BeamProjector
+from .beams import BeamProjector, Beams
 from .degeneracy import (MATCH_VAR_R, PRIOR_VAR_T, along_axis, cell_variance, degeneracy, fusion_weight,
                          weak_axis_variance)
 from .kernels import MapPyramid, UpdateModel, gauss_newton_pyramid
+from .evidence import EvidenceRule
 from .loopgate import LoopGate, OdometryNoise, motion_units
 from .params import param, validate
-from .poses import KeyedTracker
+from .poses import KeyedTracker, OdometryDelta
+from .pyramidwitness import PyramidWitness
+from .tilemaps import tile_beams
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,10 +78,17 @@ class HectorParams:
     iterations_coarse: int = param(3, "Gauss-Newton iterations on each coarser level", minimum=1)
     iterations_fine: int = param(5, "Gauss-Newton iterations on the finest level", minimum=1)
     line_search: bool = param(False, "halve steps that do not lower the cost (not in the paper)")
+    match_evidence: float = param(
+        1.0, "with use_odometry: how much better than the odometry a match must keep proving: at map updates, "
+        "how many standard errors a match gains in log-likelihood over the odometric pose on a map of the "
+        "odometry's own recent scans (gmapping's witness, on gmapping's schedule of updates 1 m or 0.5 rad "
+        "apart: see gmapping's matchEvidence), averaged over about the last 10 of them and over the whole run; "
+        "where both are below this, the scan cannot tell the odometry from right and hector takes the "
+        "odometric pose without matching (and its path and map, if so at the first judgement). "
+        "0: every scan is matched (not in hector_mapping)", minimum=0.0)
 
 
 _NO_WEIGHTS = np.ones(0)
-
 
 class HectorMapper:
     """Multi-resolution Gauss-Newton scan-to-map matching (hector_mapping)."""
@@ -107,27 +117,70 @@ class HectorMapper:
         self._analysed: tuple[Pose2D, Pose2D | None] | None = None
         self._weak: tuple[np.ndarray, float] | None = None
         self.degenerate_scans = 0
+        # match_evidence: the odometry's own pose and maps (with use_odometry), and whether hector takes the odometry;
+        # the rule's memory, warm-up and window are gmapping's (EvidenceRule's defaults), on gmapping's schedule
+        self.witness = (PyramidWitness(EvidenceRule(params.match_evidence), sensor.laser_mount, params.map_resolution,
+                                       params.map_levels, self.model)
+                        if params.use_odometry and params.match_evidence > 0.0 else None)
+        # the witness's beams: hits up to hector's laser_max_dist, the longer ones clearing up to the laser's range
+        self._witness_ranges = (min(params.laser_max_dist, sensor.geometry.range_max), sensor.geometry.range_max)
+        self._witness_odometry = OdometryDelta()
+        self.trusted = False
+        self.witness_adopted = False
 
     def process(self, frame: Frame) -> Pose2D:
         predicted = self.track.predict(frame.odometry)
+        witness = self.witness
+        if witness is not None:
+            witness.move(self._witness_odometry.step(frame.odometry)[0])
         b = self.beams.project(frame.scan, frame.beam_confidence)
         if b.hits.shape[0] < self.p.min_points:
             return self.track.skip(frame.stamp_ns)
+        matched: Pose2D | None
         if self.maps is None:
             self.maps = MapPyramid(self.p.map_resolution, self.p.map_levels, (predicted.x, predicted.y))
             est = matched = predicted
+            if witness is not None:
+                witness.start(predicted)
+        elif self.trusted:  # the odometry, unmatched
+            est, matched = predicted, None
         else:
-            matched = self._match(predicted, b.hits, b.hit_weights)
-            est = self._fuse(predicted, matched, b.hits) if self.fuse and frame.odometry is not None else matched
-        self.track.key(frame.stamp_ns, est)
+            est, matched = self._estimate(predicted, b, frame.odometry)
         if self._needs_update(est):
+            tb = tile_beams(frame, *self._witness_ranges, False, 0) if witness is not None and witness.due else None
+            if witness is not None and tb is not None and self.map_updates > 0:
+                trusted = witness.judge(tb)
+                if trusted and witness.evidence.first_judgement:  # the warm-up's matches leave nothing behind
+                    self.maps, keys = witness.adopt()
+                    self.track.adopt(keys, witness.pose)
+                    est, matched, self.witness_adopted = witness.pose, None, True
+                elif trusted:
+                    est, matched = predicted, None
+                elif self.trusted:  # trust lost here: this scan is matched after all
+                    est, matched = self._estimate(predicted, b, frame.odometry)
+                self.trusted = trusted
             if self.fuse:
                 self._learn(est, matched, frame.odometry)
+            self._key(frame.stamp_ns, est)
             sensor_xy, ends, hit = b.in_map(est)
             self.maps.integrate(sensor_xy, ends, hit, self.model, b.weights())
+            if witness is not None:
+                witness.integrate(b, tb)
             self.last_update = est
             self.map_updates += 1
+        else:
+            self._key(frame.stamp_ns, est)
         return est
+
+    def _key(self, stamp_ns: int, est: Pose2D) -> None:
+        self.track.key(stamp_ns, est)
+        if self.witness is not None:
+            self.witness.key()
+
+    def _estimate(self, predicted: Pose2D, b: Beams, odometry: Pose2D | None) -> tuple[Pose2D, Pose2D]:
+        """The scan's estimate and its raw match."""
+        matched = self._match(predicted, b.hits, b.hit_weights)
+        return (self._fuse(predicted, matched, b.hits) if self.fuse and odometry is not None else matched), matched
 
     def _match(self, guess: Pose2D, pts: np.ndarray, weights: np.ndarray | None) -> Pose2D:
         assert self.maps is not None
@@ -155,12 +208,13 @@ class HectorMapper:
             inc = inc.compose(Pose2D.from_array(noise.bias * units))
         return Pose2D.from_array(along_axis(matched.as_array(), last.compose(inc).as_array(), d.weak_axis, w))
 
-    def _learn(self, est: Pose2D, matched: Pose2D, odometry: Pose2D | None) -> None:
+    def _learn(self, est: Pose2D, matched: Pose2D | None, odometry: Pose2D | None) -> None:
         """At each map update, the raw match against the odometry since the last update teaches the odometry's
         noise (:class:`~smokenav.algorithms.loopgate.LoopGate`); the variance along the weak axis of the scan keeps
-        a component the match does not resolve out of it."""
+        a component the match does not resolve out of it. An update on the odometry, unmatched, teaches nothing."""
         prev = self._analysed
-        if prev is not None and odometry is not None and prev[1] is not None and self._weak is not None:
+        if (prev is not None and odometry is not None and prev[1] is not None and self._weak is not None
+                and matched is not None):
             # the match's position variance, one cell's (with res^2 the noise stayed at its prior: on the
             # development worlds, the corridors' ATE 0.28-0.54 m with the prior, 0.02-0.10 m learned)
             mv = cell_variance(self.p.map_resolution)
@@ -185,6 +239,11 @@ class HectorMapper:
         if self.maps is None:
             raise MapperError(f"hector: no scan had {self.p.min_points} or more usable points; no map was started")
         info: dict[str, Any] = {"map_updates": self.map_updates, "degenerate_scans": self.degenerate_scans}
+        w = self.witness
+        if w is not None and w.evidence.value is not None:  # the matches' evidence over the odometry at the end
+            info.update(match_evidence=w.evidence.value, match_evidence_run=w.evidence.run_mean,
+                        odometric_updates=w.evidence.trusted_updates, witness_adopted=self.witness_adopted,
+                        evidence_updates=w.evidence.updates)
         noise = self._noise
         if noise is not None:  # what the fusion learned of the odometry (the loop gate's form, as karto's run.json)
             info["odometry_noise"] = noise.summary()

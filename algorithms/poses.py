@@ -118,5 +118,14 @@ class KeyedTracker:
         self.poses.key(stamp_ns, len(self.keys) - 1)
         return estimate
 
+    def adopt(self, keys: NDArray[np.float64], pose: Pose2D) -> None:
+        """Every key so far replaced (``keys`` (K, 3), one per key recorded) and the current pose set: the
+        skipped scans' offsets from their keys stay."""
+        if keys.shape != (len(self.keys), 3):
+            raise ValueError(f"adopt needs one pose per key: {keys.shape[0]} poses for {len(self.keys)} keys")
+        self.keys = [(float(k[0]), float(k[1]), float(k[2])) for k in keys]
+        self.pose = pose
+        self._since_key = Pose2D()
+
     def trajectory(self) -> Trajectory2D:
         return self.poses.trajectory(np.array(self.keys).reshape(-1, 3))

@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hyp import examples
 
-from smokenav.algorithms.kernels.gmatch import beam_likelihoods, gain_z, likelihood_and_score, match_particles, optimize
+from smokenav.algorithms.kernels.gmatch import beam_likelihoods, likelihood_and_score, match_particles, optimize
+from smokenav.algorithms.kernels.significance import gain_z
 from smokenav.algorithms.kernels.raytrace import line_cells
 from smokenav.algorithms.kernels.sharedgrid import TILE, UNIT, TilePool, occupancy_image, register_scan
 from smokenav.algorithms.runner import Stage, run_mapper

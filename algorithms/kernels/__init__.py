@@ -114,7 +114,8 @@ def warmup() -> None:
     valid_points_many(ends, np.array([0, 2]), 0.0, 0.0)
     correlate(cg, 0.0, 0.0, 0.01, ends, 0.1, 0.1, 0.0, 1, 1, np.zeros(1), True, 0.09, 0.12, 0.5, 0.9)
     correlate_pruned(cg, window_max(cg, 3), 2, 0.0, 0.0, 0.01, ends, 0.1, 0.1, 0.0, 2, 1, np.zeros(1), 0.1)
-    from .gmatch import beam_likelihoods, gain_z, likelihood_and_score, match_particles, optimize, proposal
+    from .gmatch import beam_likelihoods, likelihood_and_score, match_particles, optimize, proposal
+    from .significance import gain_z
     from .sharedgrid import TilePool, occupancy_image, register_scan
 
     pool = TilePool(8)

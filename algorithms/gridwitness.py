@@ -1,0 +1,111 @@
+"""A witness's test on gmapping's likelihood field, for any mapper with a laser and odometry (:mod:`.evidence`).
+
+The witness keeps two maps of the odometry's own recent scans in gmapping's tiles (hit counts and sub-cell hit
+means, :mod:`.tilemaps`), the older holding the last ``window`` + 1 to ``2 * window`` updates. Its updates are
+gmapping's: where the odometry has moved 1 m or turned 0.5 rad since the last (slam_gmapping's linearUpdate and
+angularUpdate), at the first of the host mapper's own map updates after that, so that its rule's constants,
+set on gmapping (``EVIDENCE_MEMORY`` there), hold as they are. At an update the scan
+is laid at the odometric pose on the older map, gmapping's hill climbing runs from there
+(:func:`~.kernels.gmatch.optimize`), and the per-beam log-likelihood gain of the match over the odometric pose,
+over the beams that map explains at both poses, is the update's z (:func:`~.kernels.significance.gain_z`).
+The sub-cell means make the field nearly unbiased where the map is right: with perfect wheels a match only
+fits the scan's noise. A mapper's own objective is not (hector's (1 − M)² on a bilinear occupancy map gains
+two to six standard errors at the true pose, its optimum pulled towards the walls' unknown side), and would
+never trust perfect wheels.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from smokenav.core.geometry import Pose2D
+
+from .evidence import EvidenceRule, MatchEvidence, RecentMaps
+from .kernels.gmatch import beam_likelihoods, optimize
+from .kernels.sharedgrid import TilePool
+from .kernels.significance import gain_z
+from .tilemaps import TileBeams, grow_tables, register_tiles, scan_ends
+
+# runs of consecutive beams the z's standard error is taken from (gmapping's SIGNIFICANCE_BATCHES, explained there)
+BATCHES = 16
+
+
+@dataclass(frozen=True, slots=True)
+class LikelihoodModel:
+    """The scan matcher's settings the witness uses: slam_gmapping's defaults (see GmappingParams)."""
+
+    delta: float = 0.05  # m, cell size
+    sigma: float = 0.05  # m^2, the climb's score exp(-d^2 / sigma)
+    lsigma: float = 0.075  # m^2, the beam log-likelihood -d^2 / lsigma
+    kernel: int = 1  # cells searched around each beam end
+    lstep: float = 0.05  # m
+    astep: float = 0.05  # rad
+    iterations: int = 5
+    linear_update: float = 1.0  # m of travel, or
+    angular_update: float = 0.5  # rad of turning, between two updates
+
+
+class LikelihoodWitness:
+    """The test's maps and evidence; the caller owns the odometric pose and passes it at each update."""
+
+    def __init__(self, rule: EvidenceRule, mount: NDArray[np.float64], model: LikelihoodModel = LikelihoodModel()
+                 ) -> None:
+        self.evidence = MatchEvidence(rule)
+        self.recent = RecentMaps(rule.window)
+        self.model = model
+        self.mount = np.asarray(mount, dtype=np.float64)
+        self.pool = TilePool(1024)
+        self.tables = np.full((2, 1, 1), -1, np.int32)
+        self.origin = (0.0, 0.0)
+        self.updates = 0  # scans integrated
+        self.last_z = float("nan")
+        self.lin = self.ang = 0.0  # the odometry's travel and turning since the last update
+
+    def move(self, increment: Pose2D) -> None:
+        self.lin += math.hypot(increment.x, increment.y)
+        self.ang += abs(increment.theta)
+
+    @property
+    def due(self) -> bool:
+        """Whether the odometry has moved far enough since the last update for the next (always, before any)."""
+        return (self.updates == 0 or self.lin >= self.model.linear_update
+                or self.ang >= self.model.angular_update)
+
+    def _ensure(self, pose: NDArray[np.float64], b: TileBeams) -> None:
+        lp = scan_ends(pose, self.mount, np.zeros((0, 2)))[0]
+        reach = float(b.reg[:, 0].max()) if b.reg.size else 0.0
+        grown = grow_tables(self.tables, self.origin, self.model.delta,
+                            (lp[0] - reach, lp[1] - reach, lp[0] + reach, lp[1] + reach))
+        if grown is not None:
+            self.tables, self.origin = grown
+
+    def judge(self, b: TileBeams, pose: NDArray[np.float64]) -> bool:
+        """Before the update's scan is added: its z on the older recent map from the odometric pose ``pose``,
+        added to the evidence; whether the odometry is trusted at this update."""
+        m = self.model
+        self._ensure(pose, b)
+        pl = self.pool
+        args = (self.tables[self.recent.older], pl.vh, pl.sxy, self.origin[0], self.origin[1], m.delta, b.ranges,
+                b.angles, b.weights, self.mount)
+        best, _ = optimize(*args, pose, m.sigma, m.lsigma, m.kernel, 0.0, m.lstep, m.astep, m.iterations)
+        gain = (beam_likelihoods(*args, best, m.sigma, m.lsigma, m.kernel, 0.0, True)
+                - beam_likelihoods(*args, pose, m.sigma, m.lsigma, m.kernel, 0.0, True))
+        self.last_z = gain_z(gain[np.isfinite(gain)], BATCHES)
+        return self.evidence.judge(self.last_z)
+
+    def integrate(self, b: TileBeams, pose: NDArray[np.float64]) -> None:
+        """The scan into both recent maps at the odometric pose, the older one first started again when due."""
+        reset = self.recent.due(self.updates) if self.updates > 0 else None
+        if reset is not None:
+            self.tables[reset] = -1
+            self.pool.recount(self.tables)
+        self._ensure(pose, b)
+        sensor, ends = scan_ends(pose, self.mount, b.reg)
+        for k in range(2):
+            register_tiles(self.tables[k], self.pool, self.origin, self.model.delta, sensor, ends, b, False)
+        self.updates += 1
+        self.lin = self.ang = 0.0
