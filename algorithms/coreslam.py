@@ -7,7 +7,9 @@ search (``search=pattern``), and no search at all (``search=none``: odometry pos
 BreezySLAM's Deterministic_SLAM).
 The scan is then drawn into the map with the estimated pose. ``latency`` delays that drawing by a
 number of scans, the paper's latency between localisation and map integration, so that the map a
-scan is matched against never contains the few scans just before it.
+scan is matched against never contains the few scans just before it. With ``match_evidence`` (not in
+tinySLAM) gmapping's witness (:mod:`.pathwitness`) asks on gmapping's schedule whether a match can beat the
+odometry at all; where it cannot, the pose is the odometric one without a search.
 """
 
 from __future__ import annotations
@@ -27,9 +29,12 @@ from . import kernels
 from .api import MapperOutput, SensorSetup
 from .beams import BeamProjector, Beams
 from .kernels.gridmap import GrowingGrid
+from .evidence import EvidenceRule
 from .kernels.holes import NO_OBSTACLE, OBSTACLE, draw_rays, pattern_search, rmhc_search
 from .params import param, validate
-from .poses import KeyedTracker
+from .pathwitness import PathWitness
+from .poses import KeyedTracker, OdometryDelta
+from .tilemaps import tile_beams
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +53,12 @@ class CoreSlamParams:
                                  "evaluation budget", minimum=1)
     latency: int = param(0, "scans between a scan's localisation and its drawing into the map", minimum=0)
     use_odometry: bool = param(True, "predict each pose with the odometry increment")
+    match_evidence: float = param(
+        1.0, "with use_odometry: how much better than the odometry a match must keep proving, by gmapping's "
+        "witness (see gmapping's matchEvidence: a map of the odometry's own recent scans, judged on gmapping's "
+        "schedule of updates 1 m or 0.5 rad apart); where both its averages are below this, the scan cannot tell "
+        "the odometry from right and the pose is the odometric one without a search (and the odometry's path and "
+        "map, if so at the first judgement). 0: every scan is searched, as tinySLAM", minimum=0.0)
     laser_min_dist: float = param(0.1, "beams shorter than this are ignored", "m", minimum=0.0)
     laser_max_dist: float = param(40.0, "beams longer than this are ignored", "m", minimum=0.0)
     no_return_clear: float = param(0.0, "draw no-return beams free this far (BreezySLAM draws them to its "
@@ -117,22 +128,55 @@ class CoreSlamMapper:
         self.track = KeyedTracker(params.use_odometry)
         self.pending: deque[tuple[Beams, Pose2D]] = deque()
         self.evaluations = 0
+        # match_evidence: the odometry's own pose and maps (with use_odometry and a search to skip), and whether
+        # the pose is the odometry's; the rule's memory, warm-up and window are gmapping's (EvidenceRule's defaults)
+        self.witness: PathWitness[_HoleMap] | None = (
+            PathWitness(EvidenceRule(params.match_evidence), sensor.laser_mount, self._new_map, self._draw)
+            if params.use_odometry and params.match_evidence > 0.0 and params.search != "none" else None)
+        self._witness_odometry = OdometryDelta()
+        self._witness_ranges = (min(params.laser_max_dist, sensor.geometry.range_max), sensor.geometry.range_max)
+        self.trusted = False
+        self.witness_adopted = False
+
+    def _new_map(self, at: Pose2D) -> _HoleMap:
+        return _HoleMap(self.p.map_resolution, (at.x, at.y), 20.0)
+
+    def _draw(self, hole_map: _HoleMap, b: Beams, pose: Pose2D) -> None:
+        hole_map.draw(b, pose, self.p)
 
     def process(self, frame: Frame) -> Pose2D:
         predicted = self.track.predict(frame.odometry)
+        witness = self.witness
+        if witness is not None:
+            witness.move(self._witness_odometry.step(frame.odometry)[0])
         b = self.beams.project(frame.scan)
         if b.hits.shape[0] < self.p.min_points:
             return self.track.skip(frame.stamp_ns)
+        tb = tile_beams(frame, *self._witness_ranges, False, 0) if witness is not None and witness.due else None
         if self.map is None:
-            self.map = _HoleMap(self.p.map_resolution, (predicted.x, predicted.y), 20.0)
+            self.map = self._new_map(predicted)
             est = predicted
+            if witness is not None:
+                witness.start(predicted)
         else:
-            est = self._search(predicted, b.hits)
+            adopted = False
+            if witness is not None and tb is not None:
+                self.trusted = witness.judge(tb)
+                if self.trusted and witness.evidence.first_judgement:  # the warm-up's searches leave nothing
+                    self.map, keys = witness.adopt()
+                    self.track.adopt(keys, witness.pose)
+                    self.pending.clear()  # drawn into the witness's map already, at its poses
+                    adopted = self.witness_adopted = True
+            est = witness.pose if adopted else predicted if self.trusted else self._search(predicted, b.hits)
         self.track.key(frame.stamp_ns, est)
+        if witness is not None:
+            witness.key()
         self.pending.append((b, est))
         while len(self.pending) > self.p.latency:
             beams, pose = self.pending.popleft()
             self.map.draw(beams, pose, self.p)
+        if witness is not None:
+            witness.integrate(b, tb)
         return est
 
     def _search(self, guess: Pose2D, pts: np.ndarray) -> Pose2D:
@@ -161,6 +205,11 @@ class CoreSlamMapper:
         while self.pending:
             beams, pose = self.pending.popleft()
             self.map.draw(beams, pose, self.p)
+        info: dict[str, Any] = {"score_evaluations": self.evaluations}
+        w = self.witness
+        if w is not None and w.evidence.value is not None:  # the matches' evidence over the odometry at the end
+            info.update(match_evidence=w.evidence.value, match_evidence_run=w.evidence.run_mean,
+                        odometric_updates=w.evidence.trusted_updates, witness_adopted=self.witness_adopted,
+                        evidence_updates=w.evidence.updates)
         return MapperOutput(self.map.to_occupancy(self.p.occupied_value), self.track.trajectory(),
-                            len(self.track.keys),
-                            {"score_evaluations": self.evaluations})
+                            len(self.track.keys), info)

@@ -47,7 +47,7 @@ from .evidence import EvidenceRule
 from .loopgate import LoopGate, OdometryNoise, motion_units
 from .params import param, validate
 from .poses import KeyedTracker, OdometryDelta
-from .pyramidwitness import PyramidWitness
+from .pathwitness import PathWitness
 from .tilemaps import tile_beams
 
 
@@ -119,9 +119,9 @@ class HectorMapper:
         self.degenerate_scans = 0
         # match_evidence: the odometry's own pose and maps (with use_odometry), and whether hector takes the odometry;
         # the rule's memory, warm-up and window are gmapping's (EvidenceRule's defaults), on gmapping's schedule
-        self.witness = (PyramidWitness(EvidenceRule(params.match_evidence), sensor.laser_mount, params.map_resolution,
-                                       params.map_levels, self.model)
-                        if params.use_odometry and params.match_evidence > 0.0 else None)
+        self.witness: PathWitness[MapPyramid] | None = (
+            PathWitness(EvidenceRule(params.match_evidence), sensor.laser_mount, self._new_map, self._draw)
+            if params.use_odometry and params.match_evidence > 0.0 else None)
         # the witness's beams: hits up to hector's laser_max_dist, the longer ones clearing up to the laser's range
         self._witness_ranges = (min(params.laser_max_dist, sensor.geometry.range_max), sensor.geometry.range_max)
         self._witness_odometry = OdometryDelta()
@@ -138,7 +138,7 @@ class HectorMapper:
             return self.track.skip(frame.stamp_ns)
         matched: Pose2D | None
         if self.maps is None:
-            self.maps = MapPyramid(self.p.map_resolution, self.p.map_levels, (predicted.x, predicted.y))
+            self.maps = self._new_map(predicted)
             est = matched = predicted
             if witness is not None:
                 witness.start(predicted)
@@ -162,8 +162,7 @@ class HectorMapper:
             if self.fuse:
                 self._learn(est, matched, frame.odometry)
             self._key(frame.stamp_ns, est)
-            sensor_xy, ends, hit = b.in_map(est)
-            self.maps.integrate(sensor_xy, ends, hit, self.model, b.weights())
+            self._draw(self.maps, b, est)
             if witness is not None:
                 witness.integrate(b, tb)
             self.last_update = est
@@ -171,6 +170,13 @@ class HectorMapper:
         else:
             self._key(frame.stamp_ns, est)
         return est
+
+    def _new_map(self, at: Pose2D) -> MapPyramid:
+        return MapPyramid(self.p.map_resolution, self.p.map_levels, (at.x, at.y))
+
+    def _draw(self, maps: MapPyramid, b: Beams, pose: Pose2D) -> None:
+        sensor_xy, ends, hit = b.in_map(pose)
+        maps.integrate(sensor_xy, ends, hit, self.model, b.weights())
 
     def _key(self, stamp_ns: int, est: Pose2D) -> None:
         self.track.key(stamp_ns, est)

@@ -66,11 +66,14 @@ def arena_trial(request):
 # this is the earlier bound of 4 cells under area carrying (where the perfect rendering scored 0.23), moved
 # by that difference, not widened. The kNN metric never penalises spurious walls, so the reverse error is
 # bounded too: by 2 cells for hector, and by one map cell (5) for coreslam, whose hole map draws every
-# wall as a valley hole_width wide. The trajectory is held to an ATE bound.
+# wall as a valley hole_width wide. The trajectory is held to an ATE bound. coreslam runs with every scan
+# searched (match_evidence=0): by default, with these perfect wheels, it takes the odometry's path (ATE 0, see
+# test_coreslam_keeps_perfect_wheels_...), and its hole map drawn at the true poses scores 4.27 / 4.82 / 6.05
+# cells on trials 1-3, against 3.78 / 5.35 / 4.97 searched: the renderer's error, not the poses'.
 @pytest.mark.parametrize("cls,params,reverse_cells,ate_m", [
     (HectorMapper, HectorParams(), 2.0, 0.02),
-    (CoreSlamMapper, CoreSlamParams(), 5.0, 0.05),
-    (CoreSlamMapper, CoreSlamParams(search="pattern"), 5.0, 0.05),
+    (CoreSlamMapper, CoreSlamParams(match_evidence=0.0), 5.0, 0.05),
+    (CoreSlamMapper, CoreSlamParams(search="pattern", match_evidence=0.0), 5.0, 0.05),
 ])
 def test_map_of_the_ideal_arena_scores_within_bounds(arena_trial, cls, params, reverse_cells, ate_m) -> None:
     sim, log = arena_trial
@@ -127,6 +130,32 @@ def test_rmhc_depends_on_the_seed_and_the_deterministic_search_does_not(arena) -
     assert np.array_equal(c, d)
 
 
+def test_coreslam_keeps_perfect_wheels_and_its_searches_past_noisy_ones() -> None:
+    """``match_evidence`` (gmapping's witness, :mod:`smokenav.algorithms.pathwitness`). On the ideal mrl-arena
+    the witness trusts the odometry at its first judgement: coreslam takes the odometry's path and hole map, and
+    searches no more (ATE under 1 mm where every scan searched leaves 23 mm). With the catalogue's default wheel
+    noise no update is on the odometry, and the run is the one without the witness, bit for bit."""
+    from smokenav.algorithms.evidence import EvidenceRule
+
+    warmup = EvidenceRule(CoreSlamParams().match_evidence).warmup
+    for effects in ([], ["odom-random"]):
+        sim = simulate_trial("mrl-arena", "1", effects, seed=0)
+        log = to_log(sim)
+        out = run(log, CoreSlamMapper, CoreSlamParams()).output
+        bare = run(log, CoreSlamMapper, CoreSlamParams(match_evidence=0.0)).output
+        assert "match_evidence" not in bare.info
+        info = out.info
+        if not effects:
+            assert info["witness_adopted"], info
+            assert info["odometric_updates"] == info["evidence_updates"] - (warmup - 1) > 5, info
+            assert info["score_evaluations"] < 0.5 * bare.info["score_evaluations"], "no search once trusted"
+            assert ate(out.trajectory, sim.truth).translation_m.rmse < 1e-3
+            assert ate(bare.trajectory, sim.truth).translation_m.rmse > 0.01, "the test must fail without it"
+        else:
+            assert info["odometric_updates"] == 0 and not info["witness_adopted"], info
+            np.testing.assert_array_equal(out.trajectory.poses, bare.trajectory.poses)
+
+
 def test_latency_delays_map_integration(arena) -> None:
     _, log = arena
     frames = list(log)[:30]
@@ -158,7 +187,8 @@ def test_same_seed_gives_identical_files_through_the_cli(tmp_path) -> None:
     outs = []
     for name, seed in (("a", 3), ("b", 3), ("c", 4)):
         d = tmp_path / name
-        assert main(["run", "coreslam", "sim:mrl-arena", "--seed", str(seed), "-o", str(d)]) == 0
+        # wheel noise: with perfect wheels coreslam takes the odometry (match_evidence) whatever the seed
+        assert main(["run", "coreslam", "sim:mrl-arena+odom-random", "--seed", str(seed), "-o", str(d)]) == 0
         outs.append(d)
     a, b, c = outs
     for f in ("map.pgm", "map.yaml", "trajectory.tum"):
