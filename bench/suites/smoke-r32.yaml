@@ -11,7 +11,7 @@ datasets:
   - {label: r32-smoke-late-1, log: "sim:r32-arena:smoke-late-1"}
   - {label: r32-smoke-late-2, log: "sim:r32-arena:smoke-late-2"}
 mappers:
-  - gmapping
+  - {name: gmapping, params: {matchEvidence: 0.0}, label: gmapping}  # every scan matched, as the study
   - karto
   - {name: hector, params: {map_levels: 5, map_resolution: 0.025}, label: hector}
 filters:
