@@ -15,7 +15,9 @@ mapped, and nothing in the objective pulls it forward again. The weak axis is re
 read at map updates only and kept for the scans between (0.4 m) let a scan that saw a door lend its
 information to the blind ones after it, and hector slid again (gen-corridor-0, ideal odometry: 6.3 m
 against 0.07 m, both with the odometry's prior noise). The noise is learned at map updates, from the
-raw match against the odometry since the last.
+raw match against the odometry since the last. With ``match_evidence`` gmapping's witness
+(:mod:`.pathwitness`) asks on gmapping's schedule whether a match can beat the odometry at all; where it
+cannot, hector takes the odometric pose without matching.
 
 Known bias of the method, kept: the objective's optimum is pulled a fraction of a cell towards the
 unknown side of the walls (free cells read 0.4 in front of a wall, unknown ones 0.5 behind it),
