@@ -33,7 +33,7 @@ from .evidence import EvidenceRule
 from .kernels.holes import NO_OBSTACLE, OBSTACLE, draw_rays, pattern_search, rmhc_search
 from .params import param, validate
 from .pathwitness import PathWitness
-from .poses import KeyedTracker, OdometryDelta
+from .poses import KeyedTracker
 from .tilemaps import tile_beams
 
 
@@ -133,10 +133,8 @@ class CoreSlamMapper:
         self.witness: PathWitness[_HoleMap] | None = (
             PathWitness(EvidenceRule(params.match_evidence), sensor.laser_mount, self._new_map, self._draw)
             if params.use_odometry and params.match_evidence > 0.0 and params.search != "none" else None)
-        self._witness_odometry = OdometryDelta()
         self._witness_ranges = (min(params.laser_max_dist, sensor.geometry.range_max), sensor.geometry.range_max)
         self.trusted = False
-        self.witness_adopted = False
 
     def _new_map(self, at: Pose2D) -> _HoleMap:
         return _HoleMap(self.p.map_resolution, (at.x, at.y), 20.0)
@@ -148,7 +146,7 @@ class CoreSlamMapper:
         predicted = self.track.predict(frame.odometry)
         witness = self.witness
         if witness is not None:
-            witness.move(self._witness_odometry.step(frame.odometry)[0])
+            witness.move(frame.odometry)
         b = self.beams.project(frame.scan)
         if b.hits.shape[0] < self.p.min_points:
             return self.track.skip(frame.stamp_ns)
@@ -166,7 +164,7 @@ class CoreSlamMapper:
                     self.map, keys = witness.adopt()
                     self.track.adopt(keys, witness.pose)
                     self.pending.clear()  # drawn into the witness's map already, at its poses
-                    adopted = self.witness_adopted = True
+                    adopted = True
             est = witness.pose if adopted else predicted if self.trusted else self._search(predicted, b.hits)
         self.track.key(frame.stamp_ns, est)
         if witness is not None:
@@ -197,7 +195,8 @@ class CoreSlamMapper:
 
     def state(self) -> dict[str, Any]:
         """The current pose and map (for plots)."""
-        return {"pose": self.track.pose, "grid": self.map.to_occupancy(self.p.occupied_value) if self.map is not None else None}
+        grid = self.map.to_occupancy(self.p.occupied_value) if self.map is not None else None
+        return {"pose": self.track.pose, "grid": grid}
 
     def finish(self) -> MapperOutput:
         if self.map is None:
@@ -206,10 +205,7 @@ class CoreSlamMapper:
             beams, pose = self.pending.popleft()
             self.map.draw(beams, pose, self.p)
         info: dict[str, Any] = {"score_evaluations": self.evaluations}
-        w = self.witness
-        if w is not None and w.evidence.value is not None:  # the matches' evidence over the odometry at the end
-            info.update(match_evidence=w.evidence.value, match_evidence_run=w.evidence.run_mean,
-                        odometric_updates=w.evidence.trusted_updates, witness_adopted=self.witness_adopted,
-                        evidence_updates=w.evidence.updates)
+        if self.witness is not None:  # the matches' evidence over the odometry at the end
+            info.update(self.witness.summary())
         return MapperOutput(self.map.to_occupancy(self.p.occupied_value), self.track.trajectory(),
                             len(self.track.keys), info)

@@ -48,7 +48,7 @@ from .kernels import MapPyramid, UpdateModel, gauss_newton_pyramid
 from .evidence import EvidenceRule
 from .loopgate import LoopGate, OdometryNoise, motion_units
 from .params import param, validate
-from .poses import KeyedTracker, OdometryDelta
+from .poses import KeyedTracker
 from .pathwitness import PathWitness
 from .tilemaps import tile_beams
 
@@ -126,15 +126,13 @@ class HectorMapper:
             if params.use_odometry and params.match_evidence > 0.0 else None)
         # the witness's beams: hits up to hector's laser_max_dist, the longer ones clearing up to the laser's range
         self._witness_ranges = (min(params.laser_max_dist, sensor.geometry.range_max), sensor.geometry.range_max)
-        self._witness_odometry = OdometryDelta()
         self.trusted = False
-        self.witness_adopted = False
 
     def process(self, frame: Frame) -> Pose2D:
         predicted = self.track.predict(frame.odometry)
         witness = self.witness
         if witness is not None:
-            witness.move(self._witness_odometry.step(frame.odometry)[0])
+            witness.move(frame.odometry)
         b = self.beams.project(frame.scan, frame.beam_confidence)
         if b.hits.shape[0] < self.p.min_points:
             return self.track.skip(frame.stamp_ns)
@@ -155,7 +153,7 @@ class HectorMapper:
                 if trusted and witness.evidence.first_judgement:  # the warm-up's matches leave nothing behind
                     self.maps, keys = witness.adopt()
                     self.track.adopt(keys, witness.pose)
-                    est, matched, self.witness_adopted = witness.pose, None, True
+                    est, matched = witness.pose, None
                 elif trusted:
                     est, matched = predicted, None
                 elif self.trusted:  # trust lost here: this scan is matched after all
@@ -247,11 +245,8 @@ class HectorMapper:
         if self.maps is None:
             raise MapperError(f"hector: no scan had {self.p.min_points} or more usable points; no map was started")
         info: dict[str, Any] = {"map_updates": self.map_updates, "degenerate_scans": self.degenerate_scans}
-        w = self.witness
-        if w is not None and w.evidence.value is not None:  # the matches' evidence over the odometry at the end
-            info.update(match_evidence=w.evidence.value, match_evidence_run=w.evidence.run_mean,
-                        odometric_updates=w.evidence.trusted_updates, witness_adopted=self.witness_adopted,
-                        evidence_updates=w.evidence.updates)
+        if self.witness is not None:  # the matches' evidence over the odometry at the end
+            info.update(self.witness.summary())
         noise = self._noise
         if noise is not None:  # what the fusion learned of the odometry (the loop gate's form, as karto's run.json)
             info["odometry_noise"] = noise.summary()

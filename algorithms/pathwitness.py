@@ -13,7 +13,7 @@ hector").
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +23,7 @@ from smokenav.core.geometry import Pose2D
 from .beams import Beams
 from .evidence import EvidenceRule, MatchEvidence
 from .gridwitness import LikelihoodWitness
+from .poses import OdometryDelta
 from .tilemaps import TileBeams
 
 M = TypeVar("M")
@@ -35,6 +36,7 @@ class PathWitness(Generic[M]):
     def __init__(self, rule: EvidenceRule, mount: Pose2D, new_map: Callable[[Pose2D], M],
                  draw: Callable[[M, Beams, Pose2D], None]) -> None:
         self.test = LikelihoodWitness(rule, mount.as_array())
+        self.odometry = OdometryDelta()
         self.new_map = new_map
         self.draw = draw
         self.pose = Pose2D()
@@ -51,7 +53,9 @@ class PathWitness(Generic[M]):
         self.pose = pose
         self.whole = self.new_map(pose)
 
-    def move(self, increment: Pose2D) -> None:
+    def move(self, odometry: Pose2D | None) -> None:
+        """A frame's odometry reading (None: none): the witness's pose moves by the increment since the last."""
+        increment = self.odometry.step(odometry)[0]
         self.pose = self.pose.compose(increment)
         self.test.move(increment)
 
@@ -88,3 +92,13 @@ class PathWitness(Generic[M]):
         whole, path = self.whole, np.array(self.path).reshape(-1, 3)
         self.whole, self.path, self.adopted = None, [], True
         return whole, path
+
+    def summary(self) -> dict[str, Any]:
+        """The witness in a mapper's ``run.json`` (nothing before the first judgement): the evidence's last
+        10-update average and its whole-run mean, the updates judged and those on the odometry, and whether the
+        mapper took the witness's path and map."""
+        e = self.evidence
+        if e.value is None:
+            return {}
+        return {"match_evidence": e.value, "match_evidence_run": e.run_mean, "odometric_updates": e.trusted_updates,
+                "witness_adopted": self.adopted, "evidence_updates": e.updates}
