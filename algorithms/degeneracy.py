@@ -34,6 +34,8 @@ PRIOR_VAR_T = 0.05**2  # m^2 per unit of motion: the odometry's noise before it 
 MATCH_WEIGHT_KEPT = 0.5  # along the weak axis, a match at least as precise as the odometry is kept as it is
 MATCH_VAR_R = 0.01**2  # rad^2: a match's heading variance where a matcher without covariance (gmapping)
 # teaches the learner of the odometry's noise (loopgate): all matches count alike there
+PRIOR_VAR_R = PRIOR_VAR_T  # rad^2 per unit of motion: the odometry's heading noise before it is learned (5 %)
+TURN_GATE_CHI2 = 10.83  # chi^2 of one degree of freedom at 99.9 %, the loop gate's confidence (16.27: three)
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,6 +87,13 @@ def fusion_weight(var_match: float, var_odometry: float) -> float | None:
     is at least as precise as ``MATCH_WEIGHT_KEPT`` makes it worth keeping as it is."""
     w = var_odometry / (var_odometry + var_match)
     return None if w > MATCH_WEIGHT_KEPT else w
+
+
+def turn_refused(turn: float, var_odometry: float, gate: float) -> bool:
+    """Whether a match's heading, ``turn`` (rad) off the odometric one, is outside the validation gate of the
+    odometry's heading variance and a converged match's own (``MATCH_VAR_R``): turn² > ``gate`` · (σ²_odometry +
+    σ²_match), the χ² test of an innovation (Bar-Shalom & Fortmann, "Tracking and Data Association", 1988)."""
+    return turn * turn > gate * (var_odometry + MATCH_VAR_R)
 
 
 def along_axis(pose: NDArray[np.float64], target: NDArray[np.float64], axis: NDArray[np.float64], keep: float

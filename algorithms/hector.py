@@ -17,7 +17,8 @@ information to the blind ones after it, and hector slid again (gen-corridor-0, i
 against 0.07 m, both with the odometry's prior noise). The noise is learned at map updates, from the
 raw match against the odometry since the last. With ``match_evidence`` gmapping's witness
 (:mod:`.pathwitness`) asks on gmapping's schedule whether a match can beat the odometry at all; where it
-cannot, hector takes the odometric pose without matching.
+cannot, hector takes the odometric pose without matching. With ``turn_gate`` (off by default) a fused scan's
+match whose heading leaves the odometry's validation gate is refused whole (Bar-Shalom & Fortmann 1988).
 
 Known bias of the method, kept: the objective's optimum is pulled a fraction of a cell towards the
 unknown side of the walls (free cells read 0.4 in front of a wall, unknown ones 0.5 behind it),
@@ -42,8 +43,8 @@ from smokenav.core.log import Frame
 from . import kernels
 from .api import MapperOutput, SensorSetup
 from .beams import BeamProjector, Beams
-from .degeneracy import (MATCH_VAR_R, PRIOR_VAR_T, along_axis, cell_variance, degeneracy, fusion_weight,
-                         weak_axis_variance)
+from .degeneracy import (MATCH_VAR_R, PRIOR_VAR_R, PRIOR_VAR_T, along_axis, cell_variance, degeneracy,
+                         fusion_weight, turn_refused, weak_axis_variance)
 from .kernels import MapPyramid, UpdateModel, gauss_newton_pyramid
 from .evidence import EvidenceRule
 from .loopgate import LoopGate, OdometryNoise, motion_units
@@ -74,6 +75,13 @@ class HectorParams:
     weak_axis_fusion: bool = param(True, "with use_odometry: along the direction the scan's surfaces constrain "
                                    "least (a corridor's), take the variance-weighted mean of the match's and the "
                                    "odometry's position, the odometry's noise learned online from the matches")
+    turn_gate: float = param(
+        0.0, "with the weak-axis fusion: a scan it fuses (one its surfaces leave weak along an axis) "
+        "whose match turns further from the odometric heading than this chi^2 of the odometry's heading variance "
+        "(learned, summed since the last match taken) and a match's allow is refused whole, and the pose is the "
+        "odometric one: a few points of one surface spun onto another (not in hector_mapping). 10.83 (chi^2 of one "
+        "degree of freedom at 99.9 %) is the value measured; off (0) by default, since on Intel it refused good "
+        "matches where the wheels slipped (README, Open halls in hector)", minimum=0.0)
     min_points: int = param(10, "scans with fewer usable points are not matched", minimum=1)
     max_angle_step: float = param(0.2, "largest rotation of one Gauss-Newton step", "rad", minimum=0.0)
     # the translation of one step is limited to one cell of the level it is taken on
@@ -119,6 +127,9 @@ class HectorMapper:
         self._analysed: tuple[Pose2D, Pose2D | None] | None = None
         self._weak: tuple[np.ndarray, float] | None = None
         self.degenerate_scans = 0
+        # the turn gate: the odometry's heading variance since the last match whose heading was taken
+        self._turn_var = 0.0
+        self.refused_turns = 0
         # match_evidence: the odometry's own pose and maps (with use_odometry), and whether hector takes the odometry;
         # the rule's memory, warm-up and window are gmapping's (EvidenceRule's defaults), on gmapping's schedule
         self.witness: PathWitness[MapPyramid] | None = (
@@ -208,11 +219,19 @@ class HectorMapper:
         noise = self._noise
         w = fusion_weight(var, (noise.var_t if noise is not None else PRIOR_VAR_T) * units)
         if w is None:
+            self._turn_var = 0.0
             return matched
         self.degenerate_scans += 1
         if noise is not None:  # the systematic part taken out
             inc = inc.compose(Pose2D.from_array(noise.bias * units))
-        return Pose2D.from_array(along_axis(matched.as_array(), last.compose(inc).as_array(), d.weak_axis, w))
+        target = last.compose(inc)
+        if self.p.turn_gate > 0.0:
+            self._turn_var += (noise.var_r if noise is not None else PRIOR_VAR_R) * units
+            if turn_refused(wrap_angle(matched.theta - target.theta), self._turn_var, self.p.turn_gate):
+                self.refused_turns += 1
+                return target
+            self._turn_var = 0.0
+        return Pose2D.from_array(along_axis(matched.as_array(), target.as_array(), d.weak_axis, w))
 
     def _learn(self, est: Pose2D, matched: Pose2D | None, odometry: Pose2D | None) -> None:
         """At each map update, the raw match against the odometry since the last update teaches the odometry's
@@ -245,6 +264,8 @@ class HectorMapper:
         if self.maps is None:
             raise MapperError(f"hector: no scan had {self.p.min_points} or more usable points; no map was started")
         info: dict[str, Any] = {"map_updates": self.map_updates, "degenerate_scans": self.degenerate_scans}
+        if self.fuse and self.p.turn_gate > 0.0:
+            info["refused_turns"] = self.refused_turns
         if self.witness is not None:  # the matches' evidence over the odometry at the end
             info.update(self.witness.summary())
         noise = self._noise

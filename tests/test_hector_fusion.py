@@ -63,3 +63,80 @@ def test_hector_keeps_perfect_wheels_and_its_matches_past_noisy_ones() -> None:
             odo = run_mapper(log, Stage("odometry", OdometryMapper, OdometryMapper.Params()), seed=0).output
             assert (ate(out.trajectory, sim.truth).translation_m.rmse
                     < 0.5 * ate(odo.trajectory, sim.truth).translation_m.rmse)
+
+
+def _fusing_hector(**kw):
+    from smokenav.algorithms.api import SensorSetup
+    from smokenav.algorithms.degeneracy import TURN_GATE_CHI2
+    from smokenav.algorithms.hector import HectorParams
+    from smokenav.core.scan import ScanGeometry
+
+    params = HectorParams(use_odometry=True, **{"turn_gate": TURN_GATE_CHI2, **kw})
+    return HectorMapper(params, SensorSetup(ScanGeometry(16, 0.0, 0.1, 0.1, 30.0)))
+
+
+_WALL = np.column_stack([np.linspace(-0.5, 0.5, 16), np.full(16, 2.0)])  # one wall: the scan is weak along x
+_CORNER = np.vstack([np.column_stack([np.full(64, 2.0), np.linspace(-0.5, 0.5, 64)]),  # two walls seen well: not weak
+                     np.column_stack([np.linspace(-0.5, 0.5, 64), np.full(64, 2.0)])])
+
+
+def test_a_degenerate_scans_match_that_turns_beyond_the_odometry_is_refused_until_the_odometry_could_have() -> None:
+    """``turn_gate`` (off by default). On a scan of one wall (weak along it) the match's heading must be within
+    the chi^2 gate of the odometry's heading variance since the last match taken, plus a converged match's; a
+    match spun 0.3 rad off a 5 cm step is refused whole and the pose is the odometric one, a 4 mrad one is taken.
+    A refused turn widens the gate by one step's variance each scan, so a real turn the odometry missed is taken
+    once the odometry could have missed it; a scan that is not degenerate is not gated and closes the sum."""
+    from smokenav.algorithms.degeneracy import MATCH_VAR_R, PRIOR_VAR_R, TURN_GATE_CHI2
+    from smokenav.algorithms.loopgate import motion_units
+    from smokenav.core.geometry import Pose2D
+
+    predicted = Pose2D(0.05, 0.0, 0.0)  # the odometry's 5 cm step from the last pose (the origin)
+    m = _fusing_hector()
+    out = m._fuse(predicted, Pose2D(0.05, 0.01, 0.3), _WALL)
+    assert (out.x, out.y, out.theta) == (predicted.x, predicted.y, predicted.theta) and m.refused_turns == 1
+    small = _fusing_hector()
+    out = small._fuse(predicted, Pose2D(0.05, 0.01, 0.004), _WALL)
+    assert out.theta == 0.004 and abs(out.y - 0.01) < 1e-4 and small.refused_turns == 0, "the match across the wall"
+    off = _fusing_hector(turn_gate=0.0)
+    assert off._fuse(predicted, Pose2D(0.05, 0.01, 0.3), _WALL).theta == 0.3 and off.refused_turns == 0
+
+    turn = 0.1
+    step = PRIOR_VAR_R * motion_units(predicted.as_array())
+    needed = next(k for k in range(1, 1000) if turn * turn <= TURN_GATE_CHI2 * (k * step + MATCH_VAR_R))
+    assert needed > 3
+    m = _fusing_hector()
+    thetas = [m._fuse(predicted, Pose2D(0.05, 0.0, turn), _WALL).theta for _ in range(needed)]
+    assert thetas == [0.0] * (needed - 1) + [turn] and m.refused_turns == needed - 1
+    m = _fusing_hector()
+    for _ in range(needed - 1):
+        m._fuse(predicted, Pose2D(0.05, 0.0, turn), _WALL)
+    assert m._fuse(predicted, Pose2D(0.05, 0.0, 0.3), _CORNER).theta == 0.3 and m.degenerate_scans == needed - 1, \
+        "a precise match is not gated"
+    assert m._fuse(predicted, Pose2D(0.05, 0.0, turn), _WALL).theta == 0.0, "and it closed the sum"
+
+
+def test_in_an_open_hall_a_match_on_a_few_points_of_one_wall_does_not_spin_hector() -> None:
+    """gen-hall-4 (a hall wider than the URG-04LX's 5.6 m, the tour, the catalogue's wheel noise): where the
+    scan holds a few points of one wall the match spins onto another and hector ends worse than dead reckoning;
+    with ``turn_gate`` on, those turns are refused and the matches that are taken correct the wheels (ATE 3.22 m
+    without, 0.048 m with 90 turns refused, dead reckoning 0.51 m)."""
+    from smokenav.algorithms.degeneracy import TURN_GATE_CHI2
+    from smokenav.algorithms.hector import HectorParams
+    from smokenav.algorithms.runner import Stage, run_mapper
+    from smokenav.datasets.sim.simulate import simulate_trial, to_log
+    from smokenav.metrics.trajectory import ate
+
+    sim = simulate_trial("gen-hall-4", "tour", ["odom-random"], seed=0)
+    log = to_log(sim)
+
+    def err(cls, params):
+        out = run_mapper(log, Stage(cls.name, cls, params), seed=0).output
+        return ate(out.trajectory, sim.truth).translation_m.rmse, out.info
+
+    odometry, _ = err(OdometryMapper, OdometryMapper.Params())
+    gated, info = err(HectorMapper, HectorParams(use_odometry=True, turn_gate=TURN_GATE_CHI2))
+    bare, info0 = err(HectorMapper, HectorParams(use_odometry=True))
+    assert "refused_turns" not in info0, "off by default"
+    assert info["refused_turns"] > 0
+    assert bare > odometry, "without the gate hector must end worse than the odometry here, or the test shows nothing"
+    assert gated < 0.25 * odometry, (gated, odometry, bare)
