@@ -391,6 +391,18 @@ def _pose_track(
     return PoseTrack(stamps, poses, parent, child) if stamps.size else None
 
 
+def _message_count(connection: Any, path: Path, topic: str) -> int:
+    """A connection's message count as the bag's index gives it (a ROS 2 bag's metadata.yaml can say anything)."""
+    try:
+        n = int(connection.msgcount)
+    except (TypeError, ValueError, OverflowError):
+        raise LogError(f"message count {connection.msgcount!r} is not a whole number", file=path, topic=topic,
+                       field="message_count") from None
+    if n < 0:
+        raise LogError(f"message count {n} is negative", file=path, topic=topic, field="message_count")
+    return n
+
+
 def open_bag(
     path: str | Path,
     topics: TopicConfig = TopicConfig(),
@@ -404,7 +416,7 @@ def open_bag(
         streams, meta = _index(path, reader, topics, options.detection_sample_scans)
         fmt = "ros2" if reader.is2 else "ros1"
         summaries = tuple(
-            TopicSummary(t, ",".join(sorted({c.msgtype for c in cs})), int(sum(int(c.msgcount) for c in cs)))
+            TopicSummary(t, ",".join(sorted({c.msgtype for c in cs})), sum(_message_count(c, path, t) for c in cs))
             for t, cs in sorted(meta["by_topic"].items())
         )
     except SmokenavError:

@@ -240,6 +240,31 @@ def test_mutated_ros2_bags_fail_cleanly(tmp_path: Path, data: st.DataObject) -> 
     _clean(read, [d])
 
 
+@pytest.mark.parametrize("count", ["1e309", "-3", "twenty"])
+def test_a_ros2_message_count_that_is_no_whole_number_is_named(tmp_path: Path, count: str) -> None:
+    """Found by the long Hypothesis profile: ``message_count: 1e309`` in metadata.yaml (YAML's infinity) crashed
+    the topic summary with an OverflowError. Now every unusable count is a LogError naming the file, the topic
+    and the field."""
+    import re
+
+    from smokenav.core.errors import LogError
+    from smokenav.datasets import open_log
+
+    d = tmp_path / "r2"
+    d.mkdir()
+    for name, raw in _ros2_seed(tmp_path).items():
+        if name == "metadata.yaml":
+            text = raw.decode()
+            raw = re.sub(r"(- message_count: )\d+(\n    topic_metadata:\n      name: /tf\n)", rf"\g<1>{count}\2",
+                         text).encode()
+            assert raw.decode() != text
+        (d / name).write_bytes(raw)
+    with pytest.raises(LogError) as err:
+        list(open_log(d))
+    msg = str(err.value)
+    assert "/tf" in msg and "message_count" in msg and "\n" not in msg, msg
+
+
 def test_the_text_mutations_do_reach_the_parsers_error_paths(tmp_path: Path) -> None:
     """The fuzzing is not vacuous: mutated seeds do raise our errors, and valid seeds read."""
     from smokenav.algorithms.graph import read_graph
