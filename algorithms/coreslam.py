@@ -33,6 +33,7 @@ from .evidence import EvidenceRule
 from .kernels.holes import NO_OBSTACLE, OBSTACLE, draw_rays, pattern_search, rmhc_search
 from .params import param, validate
 from .pathwitness import PathWitness
+from .posefilter import PoseFilter
 from .poses import KeyedTracker
 from .tilemaps import tile_beams
 
@@ -53,6 +54,12 @@ class CoreSlamParams:
                                  "evaluation budget", minimum=1)
     latency: int = param(0, "scans between a scan's localisation and its drawing into the map", minimum=0)
     use_odometry: bool = param(True, "predict each pose with the odometry increment")
+    odometry_fusion: bool = param(
+        False, "with use_odometry: the pose is the match and the odometric prediction fused by their covariances "
+        "(posefilter: the match's from the scan's surfaces, the odometry's noise learned online from the matches), "
+        "not the match alone as in tinySLAM, whose search drifts of itself where the wheels are good. Off by "
+        "default: on the robustness suite it cuts the logs where coreslam ends worse than dead reckoning from 25 "
+        "of 90 to 2, but Intel's relations error rises 1.78 -> 4.60 m (README, Wheel noise in coreslam)")
     match_evidence: float = param(
         1.0, "with use_odometry: how much better than the odometry a match must keep proving, by gmapping's "
         "witness (see gmapping's matchEvidence: a map of the odometry's own recent scans, judged on gmapping's "
@@ -135,6 +142,7 @@ class CoreSlamMapper:
             if params.use_odometry and params.match_evidence > 0.0 and params.search != "none" else None)
         self._witness_ranges = (min(params.laser_max_dist, sensor.geometry.range_max), sensor.geometry.range_max)
         self.trusted = False
+        self.filter = PoseFilter(params.map_resolution) if params.use_odometry and params.odometry_fusion else None
 
     def _new_map(self, at: Pose2D) -> _HoleMap:
         return _HoleMap(self.p.map_resolution, (at.x, at.y), 20.0)
@@ -165,7 +173,22 @@ class CoreSlamMapper:
                     self.track.adopt(keys, witness.pose)
                     self.pending.clear()  # drawn into the witness's map already, at its poses
                     adopted = True
-            est = witness.pose if adopted else predicted if self.trusted else self._search(predicted, b.hits)
+            filt = self.filter
+            fused = filt is not None and frame.odometry is not None
+            if filt is not None and fused and not adopted:
+                predicted = filt.predict(self.track.pose, self.track.pose.between(predicted))
+            if adopted:
+                est = witness.pose
+            elif self.trusted:  # the odometry taken: no match to fuse or to learn from
+                est = predicted
+                if filt is not None:
+                    filt.learn(None, None)
+            elif filt is not None and fused:
+                matched = self._search(predicted, b.hits)
+                filt.learn(matched, frame.odometry)
+                est = filt.update(predicted, matched, b.hits)
+            else:
+                est = self._search(predicted, b.hits)
         self.track.key(frame.stamp_ns, est)
         if witness is not None:
             witness.key()
@@ -207,5 +230,7 @@ class CoreSlamMapper:
         info: dict[str, Any] = {"score_evaluations": self.evaluations}
         if self.witness is not None:  # the matches' evidence over the odometry at the end
             info.update(self.witness.summary())
+        if self.filter is not None:
+            info.update(self.filter.summary())
         return MapperOutput(self.map.to_occupancy(self.p.occupied_value), self.track.trajectory(),
                             len(self.track.keys), info)

@@ -49,9 +49,10 @@ class Degeneracy:
     noise: float  # m: median spread of the points across their fitted lines, the range noise seen (0: none)
 
 
-def surface_normals(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(M, 2) unit normals of the line-like neighbourhoods of scan points given in beam order, and (M,) the
-    spread (σ, m) of each neighbourhood across its line."""
+def surface_normals(points: NDArray[np.float64]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """(M, 2) unit normals of the line-like neighbourhoods of scan points given in beam order, (M,) the
+    spread (σ, m) of each neighbourhood across its line, and (M,) the index of the point each belongs to."""
     return line_normals(np.ascontiguousarray(points[:, 0], dtype=np.float64),
                         np.ascontiguousarray(points[:, 1], dtype=np.float64), HALF_WINDOW, NEIGHBOUR_RADIUS, SPACINGS,
                         MIN_NEIGHBOURS, MAX_THICKNESS)
@@ -59,11 +60,23 @@ def surface_normals(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], N
 
 def degeneracy(points: NDArray[np.float64]) -> Degeneracy:
     """The scan's translational information and its weakest direction (points in beam order, any frame)."""
-    nrm, spread = surface_normals(points)
+    nrm, spread, _ = surface_normals(points)
     h = nrm.T @ nrm if nrm.shape[0] else np.zeros((2, 2))
     w, v = np.linalg.eigh(h)
     noise = float(median(spread)) if spread.size else 0.0
     return Degeneracy(v[:, 0].copy(), float(max(w[0], 0.0)), float(w[1]), int(nrm.shape[0]), noise)
+
+
+def match_information(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    """The scan's point-to-surface information in (x, y, θ) about its own frame, Σ JᵢᵀJᵢ with
+    Jᵢ = (nᵢ, pᵢ × nᵢ) over the points with a normal, in points seen head-on (Censi 2007), and the median spread
+    of the points across their lines (m): the range noise seen."""
+    nrm, spread, idx = surface_normals(points)
+    if nrm.shape[0] == 0:
+        return np.zeros((3, 3)), 0.0
+    p = points[idx]
+    j = np.column_stack((nrm, p[:, 0] * nrm[:, 1] - p[:, 1] * nrm[:, 0]))
+    return j.T @ j, float(median(spread))
 
 
 def weak_axis_variance(d: Degeneracy, floor: float) -> float:

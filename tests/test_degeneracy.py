@@ -149,7 +149,7 @@ def test_the_normals_kernel_matches_the_numpy_reference(seed) -> None:
     a = np.sort(rng.uniform(-2.3, 2.3, n))
     r = rng.uniform(0.3, 15.0, n) if seed % 2 else 2.0 + 0.02 * rng.standard_normal(n) + 1.5 * (a > 0)
     pts = np.column_stack((r * np.cos(a), r * np.sin(a)))
-    got, spread = surface_normals(pts)
+    got, spread, _ = surface_normals(pts)
     want, want_spread = _reference_normals(pts)
     assert got.shape == want.shape
     assert seed % 2 or got.shape[0] > 0, "the arcs' points have normals"

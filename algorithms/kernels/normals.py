@@ -48,12 +48,13 @@ def neighbourhood_moments(x: NDArray[np.float64], y: NDArray[np.float64], radius
 @njit(cache=True)
 def line_normals(x: NDArray[np.float64], y: NDArray[np.float64], half_window: int, neighbour_radius: float,
                  spacings: float, min_neighbours: int, max_thickness: float
-                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(M, 2) unit normals of the line-like neighbourhoods of scan points in beam order, and (M,) each one's
-    spread (σ, m) across its line: :func:`~smokenav.algorithms.degeneracy.surface_normals` in one pass."""
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """(M, 2) unit normals of the line-like neighbourhoods of scan points in beam order, (M,) each one's
+    spread (σ, m) across its line, and (M,) the index of its point:
+    :func:`~smokenav.algorithms.degeneracy.surface_normals` in one pass."""
     n = x.shape[0]
     if n < min_neighbours:
-        return np.zeros((0, 2)), np.zeros(0)
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64)
     step = 0.0
     if n > 1:
         gaps = np.empty(n - 1)
@@ -69,6 +70,7 @@ def line_normals(x: NDArray[np.float64], y: NDArray[np.float64], half_window: in
     mom = neighbourhood_moments(x, y, radius, half_window)
     normals = np.empty((n, 2))
     spread = np.empty(n)
+    index = np.empty(n, dtype=np.int64)
     m = 0
     t2 = max_thickness * max_thickness
     for i in range(n):
@@ -90,8 +92,9 @@ def line_normals(x: NDArray[np.float64], y: NDArray[np.float64], half_window: in
             normals[m, 0] = math.cos(theta)
             normals[m, 1] = math.sin(theta)
             spread[m] = math.sqrt(minor)
+            index[m] = i
             m += 1
-    return normals[:m].copy(), spread[:m].copy()
+    return normals[:m].copy(), spread[:m].copy(), index[:m].copy()
 
 
 @njit(cache=True)
