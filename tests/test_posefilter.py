@@ -3,8 +3,13 @@ coreslam with it (``odometry_fusion``)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from hyp import examples
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from smokenav.algorithms.posefilter import LEARN_DISTANCE, PoseFilter, learn_noise, match_covariance
 from smokenav.core.geometry import Pose2D
@@ -158,3 +163,35 @@ def test_coreslam_with_mild_wheel_noise_ends_no_worse_than_dead_reckoning() -> N
     fused, info = err(CoreSlamMapper, CoreSlamParams(odometry_fusion=True))
     assert info["fused_matches"] > 0.9 * len(log) and info["odometry_noise"]["samples"] >= 10, info
     assert fused <= bound, (fused, odometry, bare)
+
+
+_step = st.tuples(st.floats(-0.2, 0.3), st.floats(-0.05, 0.05), st.floats(-0.4, 0.4),  # odometry increment
+                  st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-0.3, 0.3),  # the match's offset
+                  st.sampled_from(["corridor", "room", "none"]), st.floats(-math.pi, math.pi))
+
+
+@given(steps=st.lists(_step, min_size=1, max_size=40))
+@settings(max_examples=examples(60), deadline=None)
+def test_the_fused_covariance_stays_a_covariance_and_never_grows_at_an_update(steps) -> None:
+    """Whatever the increments, matches and scans (a corridor turned any way, a room, none): the covariance stays
+    symmetric and positive semi-definite, an update never makes it larger in any direction (Loewner order), and
+    the fused pose is finite with its heading wrapped."""
+    f = PoseFilter(0.05)
+    pose = odo = Pose2D()
+    f.learn(pose, odo)
+    for dx, dy, dth, mx, my, mth, scan, turn in steps:
+        inc = Pose2D(dx, dy, dth)
+        odo = odo.compose(inc)
+        predicted = f.predict(pose, inc)
+        before = f.cov.copy()
+        pts = {"corridor": Pose2D(0.0, 0.0, turn).transform_points(CORRIDOR), "room": ROOM,
+               "none": np.zeros((0, 2))}[scan]
+        matched = Pose2D(predicted.x + mx, predicted.y + my, predicted.theta + mth)
+        f.learn(matched, odo)
+        pose = f.update(predicted, matched, pts)
+        c = f.cov
+        scale = max(1.0, float(np.abs(before).max()))
+        assert np.abs(c - c.T).max() <= 1e-9 * scale
+        assert np.linalg.eigvalsh(c).min() >= -1e-9 * scale
+        assert np.linalg.eigvalsh(before - c).min() >= -1e-9 * scale, "an update made the pose less certain"
+        assert np.isfinite(pose.as_array()).all() and -math.pi <= pose.theta <= math.pi
