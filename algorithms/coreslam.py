@@ -9,7 +9,11 @@ The scan is then drawn into the map with the estimated pose. ``latency`` delays 
 number of scans, the paper's latency between localisation and map integration, so that the map a
 scan is matched against never contains the few scans just before it. With ``match_evidence`` (not in
 tinySLAM) gmapping's witness (:mod:`.pathwitness`) asks on gmapping's schedule whether a match can beat the
-odometry at all; where it cannot, the pose is the odometric one without a search.
+odometry at all; where it cannot, the pose is the odometric one without a search. With ``odometry_fusion``
+(not in tinySLAM) the search's pose and the odometric prediction are fused by their covariances
+(:mod:`.posefilter`). The two go together: drawn at once, a scan's hole map holds the last scans at the fused
+poses, so the next search, and the learner of the odometry's noise, agree with the odometry more than the wheels
+deserve; ``latency`` (8 by default) keeps those scans out of the map the search reads.
 """
 
 from __future__ import annotations
@@ -52,14 +56,15 @@ class CoreSlamParams:
                                minimum=0.0)
     max_search_iter: int = param(1000, "rmhc: consecutive failures that end the search; pattern: "
                                  "evaluation budget", minimum=1)
-    latency: int = param(0, "scans between a scan's localisation and its drawing into the map", minimum=0)
+    latency: int = param(8, "scans between a scan's localisation and its drawing into the map (tinySLAM's latency; "
+                         "8 chosen with odometry_fusion on the development worlds: README, Wheel noise in coreslam)",
+                         minimum=0)
     use_odometry: bool = param(True, "predict each pose with the odometry increment")
     odometry_fusion: bool = param(
-        False, "with use_odometry: the pose is the match and the odometric prediction fused by their covariances "
+        True, "with use_odometry: the pose is the match and the odometric prediction fused by their covariances "
         "(posefilter: the match's from the scan's surfaces, the odometry's noise learned online from the matches), "
-        "not the match alone as in tinySLAM, whose search drifts of itself where the wheels are good. Off by "
-        "default: on the robustness suite it cuts the logs where coreslam ends worse than dead reckoning from 25 "
-        "of 90 to 2, but Intel's relations error rises 1.78 -> 4.60 m (README, Wheel noise in coreslam)")
+        "not the match alone as in tinySLAM, whose search drifts of itself on its own map (README, Wheel noise in "
+        "coreslam)")
     match_evidence: float = param(
         1.0, "with use_odometry: how much better than the odometry a match must keep proving, by gmapping's "
         "witness (see gmapping's matchEvidence: a map of the odometry's own recent scans, judged on gmapping's "

@@ -140,8 +140,9 @@ def test_a_scan_without_surfaces_leaves_the_odometric_pose(bad: np.ndarray) -> N
 def test_coreslam_with_mild_wheel_noise_ends_no_worse_than_dead_reckoning() -> None:
     """gen-office-0 (a development world, not the robustness suite's), the tour, URG-04LX, the catalogue's wheel
     noise: tinySLAM's search alone drifts of itself and ends 2.5x worse than the odometry; fused with the
-    odometry by their covariances it is within issue 16's bound, 1.1 x dead reckoning + 1 cm (odometry 0.267 m,
-    fused 0.279 m, the search alone 0.675 m)."""
+    odometry by their covariances (without latency the fused path stays near dead reckoning, its learner blinded by
+    a map drawn at the fused poses; with coreslam's latency of 8 scans) it halves dead reckoning's error (odometry
+    0.267 m, fused 0.135 m, search alone 0.675 m)."""
     from smokenav.algorithms.coreslam import CoreSlamMapper, CoreSlamParams
     from smokenav.algorithms.odometry import OdometryMapper
     from smokenav.algorithms.runner import Stage, run_mapper
@@ -157,12 +158,12 @@ def test_coreslam_with_mild_wheel_noise_ends_no_worse_than_dead_reckoning() -> N
 
     odometry, _ = err(OdometryMapper, OdometryMapper.Params())
     bound = 1.1 * odometry + 0.01
-    bare, info0 = err(CoreSlamMapper, CoreSlamParams())
-    assert "fused_matches" not in info0, "off by default"
+    bare, info0 = err(CoreSlamMapper, CoreSlamParams(odometry_fusion=False, latency=0))  # tinySLAM's
+    assert "fused_matches" not in info0
     assert bare > bound, "the search alone must break the bound here, or the test shows nothing"
-    fused, info = err(CoreSlamMapper, CoreSlamParams(odometry_fusion=True))
+    fused, info = err(CoreSlamMapper, CoreSlamParams())
     assert info["fused_matches"] > 0.9 * len(log) and info["odometry_noise"]["samples"] >= 10, info
-    assert fused <= bound, (fused, odometry, bare)
+    assert fused < 0.75 * odometry, (fused, odometry, bare)
 
 
 _step = st.tuples(st.floats(-0.2, 0.3), st.floats(-0.05, 0.05), st.floats(-0.4, 0.4),  # odometry increment

@@ -8,11 +8,13 @@ the ideal log of the same route. ``SMOKENAV_TEST_SWAP_MAPPER=odometry`` runs eve
 in place of the one named, to show that the tests fail without SLAM.
 
 Not tested here, and why:
-- ``coreslam``: BreezySLAM's random-mutation search (its default, sigmas 0.1 m / 20 deg) draws from far too
-  wide a distribution to find the sub-degree heading corrections a wheelbase error needs, and tracks the
-  odometry (ATE 0.21 m against the baseline's 0.20 m on trial 2); the compass-search variant corrects it on
-  trials 2-3 (0.04-0.05 m) but not on trial 1 (0.47-0.49 m). The study, too, found Core the worst mapper in
-  the arena by an order of magnitude (Table 4.1: 11.8 cells against 0.4-1.5).
+- ``coreslam``: as tinySLAM (``odometry_fusion`` off, ``latency`` 0) BreezySLAM's random-mutation search (its
+  default, sigmas 0.1 m / 20 deg) draws from far too wide a distribution to find the sub-degree heading
+  corrections a wheelbase error needs, and tracks the odometry (ATE 0.18 m against the baseline's 0.21 m on
+  trial 2). With its defaults, fused with the odometry and drawing 8 scans late, it beats dead reckoning on all
+  three trials but by 2x only on trial 2 (0.062 / 0.074 / 0.088 m against 0.098 / 0.207 / 0.140), so a 2x bound
+  would pass it on the trial this file uses and fail it on the others. The study, too, found Core the worst
+  mapper in the arena by an order of magnitude (Table 4.1: 11.8 cells against 0.4-1.5).
 - hector without odometry in a corridor (the study saw it fail there); the arena is not a corridor, so hector
   is tested.
 """

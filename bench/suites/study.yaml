@@ -5,7 +5,8 @@ description: >-
   pixels, latency), and the r32-arena trials, clean and with smoke. At the study's settings (thesis
   section 4.3): every mapper's final map at 0.01 m per cell, Hector with 5 map levels; every world's
   ground truth at 0.01 m. gmapping and coreslam as the study ran them, every scan matched
-  (matchEvidence / match_evidence 0: with the ideal trials' perfect wheels our defaults take the odometry).
+  (matchEvidence / match_evidence 0: with the ideal trials' perfect wheels our defaults take the odometry),
+  coreslam as tinySLAM (odometry_fusion false, latency 0).
 timeout_s: 600
 memory_limit_mb: 3000
 datasets:
@@ -24,7 +25,7 @@ datasets:
   - {label: r32-smoke-late-2, log: "sim:r32-arena:smoke-late-2"}
 mappers:
   - {name: hector, params: {map_levels: 5, map_resolution: 0.01}, label: hector}
-  - {name: coreslam, params: {map_resolution: 0.01, match_evidence: 0.0}, label: coreslam}
+  - {name: coreslam, params: {map_resolution: 0.01, match_evidence: 0.0, odometry_fusion: false, latency: 0}, label: coreslam}
   - {name: gmapping, params: {delta: 0.01, matchEvidence: 0.0}, label: gmapping}
   - {name: karto, params: {resolution: 0.01}, label: karto}
   - {name: lago, params: {resolution: 0.01}, label: lago}
