@@ -15,7 +15,9 @@ straight; until MIN_SAMPLES are in, it is poor wheels' (``PRIOR_VAR_T``). Unlike
 (:class:`.loopgate.LoopGate`, hector's fusion), no systematic part is taken out of the prediction: a matcher
 that drifts of itself teaches its drift as the wheels' bias, the prediction carries it, the search starts there
 and drifts further. A systematic wheel error enters the learned variance instead, and the matches are then
-trusted more.
+trusted more. The matches must be made on a map without the last few scans (coreslam's ``latency``): drawn at
+the fused poses at once, they make the next match, and so the learner, agree with the odometry more than the
+wheels deserve, and the filter settles on dead reckoning.
 """
 
 from __future__ import annotations
