@@ -1,5 +1,5 @@
 """The featureless corridor the weak-axis fusion tests share: gen-corridor-2, route ``tour``, URG-04LX, wheel
-noise at the catalogue's defaults (``odom-random``)."""
+noise at the catalogue's defaults (``odom-random``); and the same runner for any simulated trial."""
 
 from __future__ import annotations
 
@@ -26,3 +26,17 @@ def corridor_runner() -> Callable[..., tuple[float, Mapping[str, Any]]]:
         return ate(r.output.trajectory, sim.truth).translation_m.rmse, r.output.info
 
     return run
+
+
+def trial_runner(world: str, trial: str, effects: list[str]
+                 ) -> tuple[Callable[..., tuple[float, Mapping[str, Any]]], int]:
+    """``run(MapperClass, params)`` -> (ATE RMSE m, the run's info) on one simulated trial (default sensors,
+    seed 0), simulated once, and the log's scan count."""
+    sim = simulate_trial(world, trial, effects, seed=0)
+    log = to_log(sim)
+
+    def run(cls: type, params: Any) -> tuple[float, Mapping[str, Any]]:
+        out = run_mapper(log, Stage(cls.name, cls, params), seed=0).output
+        return ate(out.trajectory, sim.truth).translation_m.rmse, out.info
+
+    return run, len(log)

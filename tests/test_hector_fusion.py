@@ -4,7 +4,7 @@ perfect wheels, the odometry itself (match_evidence)."""
 from __future__ import annotations
 
 import numpy as np
-from corridor import corridor_runner
+from corridor import corridor_runner, trial_runner
 from smokenav.algorithms.hector import HectorMapper
 from smokenav.algorithms.odometry import OdometryMapper
 
@@ -122,17 +122,8 @@ def test_in_an_open_hall_a_match_on_a_few_points_of_one_wall_does_not_spin_hecto
     without, 0.048 m with 90 turns refused, dead reckoning 0.51 m)."""
     from smokenav.algorithms.degeneracy import TURN_GATE_CHI2
     from smokenav.algorithms.hector import HectorParams
-    from smokenav.algorithms.runner import Stage, run_mapper
-    from smokenav.datasets.sim.simulate import simulate_trial, to_log
-    from smokenav.metrics.trajectory import ate
 
-    sim = simulate_trial("gen-hall-4", "tour", ["odom-random"], seed=0)
-    log = to_log(sim)
-
-    def err(cls, params):
-        out = run_mapper(log, Stage(cls.name, cls, params), seed=0).output
-        return ate(out.trajectory, sim.truth).translation_m.rmse, out.info
-
+    err, _ = trial_runner("gen-hall-4", "tour", ["odom-random"])
     odometry, _ = err(OdometryMapper, OdometryMapper.Params())
     gated, info = err(HectorMapper, HectorParams(use_odometry=True, turn_gate=TURN_GATE_CHI2))
     bare, info0 = err(HectorMapper, HectorParams(use_odometry=True))

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from corridor import trial_runner
 from hyp import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -145,24 +146,15 @@ def test_coreslam_with_mild_wheel_noise_ends_no_worse_than_dead_reckoning() -> N
     0.267 m, fused 0.135 m, search alone 0.675 m)."""
     from smokenav.algorithms.coreslam import CoreSlamMapper, CoreSlamParams
     from smokenav.algorithms.odometry import OdometryMapper
-    from smokenav.algorithms.runner import Stage, run_mapper
-    from smokenav.datasets.sim.simulate import simulate_trial, to_log
-    from smokenav.metrics.trajectory import ate
 
-    sim = simulate_trial("gen-office-0", "tour", ["odom-random"], seed=0)
-    log = to_log(sim)
-
-    def err(cls, params):
-        out = run_mapper(log, Stage(cls.name, cls, params), seed=0).output
-        return ate(out.trajectory, sim.truth).translation_m.rmse, out.info
-
+    err, scans = trial_runner("gen-office-0", "tour", ["odom-random"])
     odometry, _ = err(OdometryMapper, OdometryMapper.Params())
     bound = 1.1 * odometry + 0.01
     bare, info0 = err(CoreSlamMapper, CoreSlamParams(odometry_fusion=False, latency=0))  # tinySLAM's
     assert "fused_matches" not in info0
     assert bare > bound, "the search alone must break the bound here, or the test shows nothing"
     fused, info = err(CoreSlamMapper, CoreSlamParams())
-    assert info["fused_matches"] > 0.9 * len(log) and info["odometry_noise"]["samples"] >= 10, info
+    assert info["fused_matches"] > 0.9 * scans and info["odometry_noise"]["samples"] >= 10, info
     assert fused < 0.75 * odometry, (fused, odometry, bare)
 
 
