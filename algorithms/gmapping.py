@@ -51,7 +51,7 @@ from .kernels.sharedgrid import TilePool, occupancy_image
 from .loopgate import LoopGate, motion_units
 from .params import param, validate
 from .poses import OdometryDelta, ScanPoses
-from .tilemaps import TileBeams, grow_tables, register_tiles, scan_ends, tile_beams
+from .tilemaps import TileBeams, base_points, grow_tables, register_tiles, scan_ends, tile_beams
 
 
 @dataclass(frozen=True, slots=True)
@@ -477,10 +477,7 @@ class GmappingMapper:
         assert ps is not None
         if not self.p.weakAxisFusion:
             return None, 1.0, ps.poses
-        c, s = np.cos(b.angles), np.sin(b.angles)
-        pts = se2_compose(np.broadcast_to(self.mount, (b.ranges.shape[0], 3)),
-                          np.column_stack((b.ranges * c, b.ranges * s, np.zeros_like(c))))[:, :2]
-        d = degeneracy(pts)
+        d = degeneracy(base_points(b, self.mount))
         weak = (d.weak_axis, weak_axis_variance(d, self.p.delta))
         noise = self.odometry_noise.noise()
         units = motion_units(acc)

@@ -12,6 +12,13 @@ The sub-cell means make the field nearly unbiased where the map is right: with p
 fits the scan's noise. A mapper's own objective is not (hector's (1 − M)² on a bilinear occupancy map gains
 two to six standard errors at the true pose, its optimum pulled towards the walls' unknown side), and would
 never trust perfect wheels.
+
+Along a direction the scan cannot fix (a featureless corridor, :mod:`.degeneracy`) the climb still slides, by
+up to a metre, to lay beam ends on the older scans' hit means. So the match is judged at the pose the weak-axis
+fusion would make of it: its lead there cut to the share its variance earns against the odometry's, as
+gmapping's particles and hector's and karto's matches are fused. A match left within the climb's finest step
+of the odometric pose counts as not having moved, since the z is scale-free and would call a sub-millimetre
+remainder "significant".
 """
 
 from __future__ import annotations
@@ -24,11 +31,13 @@ from numpy.typing import NDArray
 
 from smokenav.core.geometry import Pose2D
 
+from .degeneracy import PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
 from .evidence import EvidenceRule, MatchEvidence, RecentMaps
 from .kernels.gmatch import beam_likelihoods, optimize
 from .kernels.sharedgrid import TilePool
 from .kernels.significance import gain_z
-from .tilemaps import TileBeams, grow_tables, register_tiles, scan_ends
+from .loopgate import motion_units
+from .tilemaps import TileBeams, base_points, grow_tables, register_tiles, scan_ends
 
 # runs of consecutive beams the z's standard error is taken from (gmapping's SIGNIFICANCE_BATCHES, explained there)
 BATCHES = 16
@@ -47,6 +56,7 @@ class LikelihoodModel:
     iterations: int = 5
     linear_update: float = 1.0  # m of travel, or
     angular_update: float = 0.5  # rad of turning, between two updates
+    weak_axis_fusion: bool = True  # the match judged with its lead along a scan's weak axis cut to its share
 
 
 class LikelihoodWitness:
@@ -92,10 +102,29 @@ class LikelihoodWitness:
         args = (self.tables[self.recent.older], pl.vh, pl.sxy, self.origin[0], self.origin[1], m.delta, b.ranges,
                 b.angles, b.weights, self.mount)
         best, _ = optimize(*args, pose, m.sigma, m.lsigma, m.kernel, 0.0, m.lstep, m.astep, m.iterations)
+        if m.weak_axis_fusion:
+            best = self._along(b, best, pose)
         gain = (beam_likelihoods(*args, best, m.sigma, m.lsigma, m.kernel, 0.0, True)
                 - beam_likelihoods(*args, pose, m.sigma, m.lsigma, m.kernel, 0.0, True))
         self.last_z = gain_z(gain[np.isfinite(gain)], BATCHES)
         return self.evidence.judge(self.last_z)
+
+    def _along(self, b: TileBeams, best: NDArray[np.float64], pose: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The match with its lead on ``pose`` along the scan's weak axis cut to the share its variance there earns
+        against the odometry's prior noise over the travel since the last update, as the weak-axis fusions take
+        their matches (gmapping's ``weakAxisFusion``): a scan cannot witness against the odometry along a direction
+        it cannot fix. A remainder within the climb's finest step is no move."""
+        d = degeneracy(base_points(b, self.mount))
+        units = motion_units(np.array([self.lin, 0.0, self.ang]))
+        w = fusion_weight(weak_axis_variance(d, self.model.delta), PRIOR_VAR_T * units)
+        if w is None:
+            return best
+        cut = along_axis(best, pose, d.weak_axis, w)
+        m = self.model
+        fine = 0.5 ** m.iterations  # the climb's finest step, a share of its first
+        if math.hypot(cut[0] - pose[0], cut[1] - pose[1]) < m.lstep * fine and abs(cut[2] - pose[2]) < m.astep * fine:
+            return pose.copy()  # what is left of the match the climb could not have resolved: it has not moved
+        return cut
 
     def integrate(self, b: TileBeams, pose: NDArray[np.float64]) -> None:
         """The scan into both recent maps at the odometric pose, the older one first started again when due."""

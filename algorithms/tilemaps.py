@@ -57,6 +57,13 @@ def tile_beams(frame: Frame, usable: float, max_range: float, clear_no_returns: 
                      np.rint(c[reg] * UNIT).astype(np.int32))
 
 
+def base_points(b: TileBeams, mount: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(N, 2) the matching beams' ends in the robot's base frame, in beam order."""
+    c, s = np.cos(b.angles), np.sin(b.angles)
+    return se2_compose(np.broadcast_to(mount, (b.ranges.shape[0], 3)),
+                       np.column_stack((b.ranges * c, b.ranges * s, np.zeros_like(c))))[:, :2]
+
+
 def scan_ends(pose: NDArray[np.float64], mount: NDArray[np.float64], reg: NDArray[np.float64]
               ) -> tuple[tuple[float, float], NDArray[np.float64]]:
     """The laser's origin and the registration beams' ends in the map frame, for a base pose."""

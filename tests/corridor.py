@@ -28,11 +28,12 @@ def corridor_runner() -> Callable[..., tuple[float, Mapping[str, Any]]]:
     return run
 
 
-def trial_runner(world: str, trial: str, effects: list[str]
+def trial_runner(world: str, trial: str, effects: list[str], laser: str | None = None
                  ) -> tuple[Callable[..., tuple[float, Mapping[str, Any]]], int]:
-    """``run(MapperClass, params)`` -> (ATE RMSE m, the run's info) on one simulated trial (default sensors,
-    seed 0), simulated once, and the log's scan count."""
-    sim = simulate_trial(world, trial, effects, seed=0)
+    """``run(MapperClass, params)`` -> (ATE RMSE m, the run's info) on one simulated trial (default sensors, or
+    the catalogue's ``laser``; seed 0), simulated once, and the log's scan count."""
+    sensors = RobotSensors() if laser is None else RobotSensors(laser=LASER_MODELS[laser])
+    sim = simulate_trial(world, trial, effects, seed=0, sensors=sensors)
     log = to_log(sim)
 
     def run(cls: type, params: Any) -> tuple[float, Mapping[str, Any]]:

@@ -131,3 +131,17 @@ def test_in_an_open_hall_a_match_on_a_few_points_of_one_wall_does_not_spin_hecto
     assert info["refused_turns"] > 0
     assert bare > odometry, "without the gate hector must end worse than the odometry here, or the test shows nothing"
     assert gated < 0.25 * odometry, (gated, odometry, bare)
+
+
+def test_in_a_featureless_corridor_perfect_wheels_are_trusted_and_a_slide_along_it_is_no_evidence() -> None:
+    """gen-corridor-2, route ``tour``, URG-04LX, ideal odometry. The witness's climb on the odometry's own recent
+    map slides back along the corridor (0.2-1.3 m) to lay beam ends on the older scans' sub-cell hit means, and
+    that gain alone kept the evidence near 1, so hector matched and drifted (0.0485 m, 15 of 62 updates on the
+    odometry). Judged at the pose the weak-axis fusion makes of it, its lead along the scan's weak axis cut to
+    its share, the slide is no evidence: hector takes the perfect wheels."""
+    from smokenav.algorithms.hector import HectorParams
+
+    err, _ = trial_runner("gen-corridor-2", "tour", [], laser="urg-240")
+    ate_m, info = err(HectorMapper, HectorParams(use_odometry=True))
+    assert info["witness_adopted"] and info["odometric_updates"] > 0.8 * info["evidence_updates"], info
+    assert ate_m < 1e-3, ate_m
