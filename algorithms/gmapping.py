@@ -44,9 +44,9 @@ from . import kernels
 from .api import MapperOutput, SensorSetup
 from .degeneracy import MATCH_VAR_R, PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
 from .evidence import EvidenceRule, MatchEvidence, RecentMaps
-from .kernels.gmatch import beam_likelihoods, likelihood_and_score, match_particles, optimize, proposal
+from .gridwitness import climb_gain_z
+from .kernels.gmatch import likelihood_and_score, match_particles, optimize, proposal
 from .kernels.gridmap import crop_box
-from .kernels.significance import gain_z
 from .kernels.sharedgrid import TilePool, occupancy_image
 from .loopgate import LoopGate, motion_units
 from .params import param, validate
@@ -136,13 +136,13 @@ PRESETS: dict[str, GmappingParams] = {
 # Only the beams the map explains at both poses count: a beam whose end meets no mapped cell has the fixed no-hit
 # term (NULL_LIKELIHOOD / lsigma = -6.7 against a few hundredths for a matched one), so a climb that brings one or
 # two onto the map made z about 1 whatever the rest did (exactly 1 when one run of beams carries the gain). A run
-# of 1/16 of the scan is 11-22 degrees of a 180-360 degree laser, longer than a surface's stretch of beams that
-# err together at a room's scale, and 16 sums still give the error with 15 degrees of freedom. The evidence is
+# of 1/16 of the scan (gridwitness.BATCHES) is 11-22 degrees of a 180-360 degree laser, longer than a surface's
+# stretch of beams that err together at a room's scale, and 16 sums still give the error with 15 degrees of
+# freedom. The evidence is
 # the exponential average of the updates' z over EVIDENCE_MEMORY updates (their plain mean until that many are
 # seen), each z capped so that one large gain does not stand for ten updates, and it is judged once the memory is
 # full. On the 36 development logs (README, "Perfect wheels in gmapping") the ideal ones' evidence stayed under
 # 0.84 from the first judgement on (one open hall reached 1.75) and the ones with wheel noise never fell under 1.09.
-SIGNIFICANCE_BATCHES = 16
 EVIDENCE_MEMORY = 10
 EVIDENCE_WARMUP = 10
 EVIDENCE_CAP = 10.0
@@ -423,11 +423,7 @@ class GmappingMapper:
         p, pl = self.p, self.pool
         t = self.ps.tables[self._P + 1 + self.recent.older]
         args = (t, pl.vh, pl.sxy, self.origin[0], self.origin[1], p.delta, b.ranges, b.angles, b.weights, self.mount)
-        best, _ = optimize(*args, pose, p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep, p.iterations)
-        gain = (beam_likelihoods(*args, best, p.sigma, p.lsigma, p.kernelSize, free_delta, True)
-                - beam_likelihoods(*args, pose, p.sigma, p.lsigma, p.kernelSize, free_delta, True))
-        gain = gain[np.isfinite(gain)]  # the beams the map explains at both poses
-        return gain_z(gain, SIGNIFICANCE_BATCHES)
+        return climb_gain_z(args, pose, p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep, p.iterations)
 
     def _adopt_witness(self, pose: NDArray[np.float64]) -> None:
         """At the evidence's first judgement, trusted: every particle becomes the witness (its map, path and pose),

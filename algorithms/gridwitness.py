@@ -24,7 +24,9 @@ remainder "significant".
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,8 +41,23 @@ from .kernels.significance import gain_z
 from .loopgate import motion_units
 from .tilemaps import TileBeams, base_points, grow_tables, register_tiles, scan_ends
 
-# runs of consecutive beams the z's standard error is taken from (gmapping's SIGNIFICANCE_BATCHES, explained there)
+# runs of consecutive beams the z's standard error is taken from (why 16: gmapping's matchEvidence comment)
 BATCHES = 16
+
+
+def climb_gain_z(args: tuple[Any, ...], pose: NDArray[np.float64], sigma: float, lsigma: float, kernel: int,
+                 free_delta: float, lstep: float, astep: float, iterations: int,
+                 cut: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None) -> float:
+    """A witness's z: the scan climbs from the odometric pose ``pose`` on a map of the odometry's own scans
+    (``args``: :func:`~.kernels.gmatch.optimize`'s map and beams), ``cut`` (if any) makes what it will of the
+    match, and the per-beam log-likelihood gain over ``pose``, over the beams that map explains at both poses,
+    is judged (:func:`~.kernels.significance.gain_z`, ``BATCHES`` runs of beams)."""
+    best, _ = optimize(*args, pose, sigma, lsigma, kernel, free_delta, lstep, astep, iterations)
+    if cut is not None:
+        best = cut(best)
+    gain = (beam_likelihoods(*args, best, sigma, lsigma, kernel, free_delta, True)
+            - beam_likelihoods(*args, pose, sigma, lsigma, kernel, free_delta, True))
+    return gain_z(gain[np.isfinite(gain)], BATCHES)
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,12 +118,8 @@ class LikelihoodWitness:
         pl = self.pool
         args = (self.tables[self.recent.older], pl.vh, pl.sxy, self.origin[0], self.origin[1], m.delta, b.ranges,
                 b.angles, b.weights, self.mount)
-        best, _ = optimize(*args, pose, m.sigma, m.lsigma, m.kernel, 0.0, m.lstep, m.astep, m.iterations)
-        if m.weak_axis_fusion:
-            best = self._along(b, best, pose)
-        gain = (beam_likelihoods(*args, best, m.sigma, m.lsigma, m.kernel, 0.0, True)
-                - beam_likelihoods(*args, pose, m.sigma, m.lsigma, m.kernel, 0.0, True))
-        self.last_z = gain_z(gain[np.isfinite(gain)], BATCHES)
+        cut = (lambda best: self._along(b, best, pose)) if m.weak_axis_fusion else None
+        self.last_z = climb_gain_z(args, pose, m.sigma, m.lsigma, m.kernel, 0.0, m.lstep, m.astep, m.iterations, cut)
         return self.evidence.judge(self.last_z)
 
     def _along(self, b: TileBeams, best: NDArray[np.float64], pose: NDArray[np.float64]) -> NDArray[np.float64]:
