@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from smokenav.core.errors import MapperError
 from smokenav.core.geometry import Pose2D
@@ -60,6 +61,12 @@ class CoreSlamParams:
                          "8 chosen with odometry_fusion on the development worlds: README, Wheel noise in coreslam)",
                          minimum=0)
     use_odometry: bool = param(True, "predict each pose with the odometry increment")
+    draw_order: Literal["beam", "centre-out", "outside-in"] = param(
+        "outside-in", "the order a scan's rays are drawn in: each ray blends the cells it crosses, so a cell "
+        "several rays cross keeps most of the last; beam: the scan's own order, as tinySLAM, which makes the map "
+        "lean one way and the search's heading drift clockwise whatever the world; centre-out / outside-in: by "
+        "the ray's angle off the robot's heading, the same on both sides (mirror pairs alternating). outside-in "
+        "chosen on the development worlds (README, Handedness in coreslam)")
     odometry_fusion: bool = param(
         True, "with use_odometry: the pose is the match and the odometric prediction fused by their covariances "
         "(posefilter: the match's from the scan's surfaces, the odometry's noise learned online from the matches), "
@@ -81,6 +88,23 @@ class CoreSlamParams:
                                   minimum=0.0, maximum=0.5)
 
 
+def mirror_order(points: NDArray[np.float64], sensor: tuple[float, float], outside_in: bool) -> NDArray[np.intp]:
+    """The rays to ``points`` (base frame) by their angle off the robot's heading from the sensor, smallest
+    first (largest with ``outside_in``), so that a scene and its mirror image are drawn in mirrored orders; of
+    each pair of rays at the same angle either side, every other one takes its left ray first."""
+    signed = np.arctan2(points[:, 1] - sensor[1], points[:, 0] - sensor[0])
+    a = np.abs(signed)
+    order = np.argsort(-a if outside_in else a, kind="stable")
+    tie = np.flatnonzero(np.abs(np.diff(a[order])) < 1e-9)
+    tie = tie[np.signbit(signed[order[tie]]) != np.signbit(signed[order[tie + 1]])]  # a ray and its mirror
+    tie = tie[np.concatenate(([True], np.diff(tie) > 1))] if tie.size else tie  # pairs that do not overlap
+    left_first = signed[order[tie]] > 0
+    swap = tie[left_first != (np.arange(tie.size) % 2 == 1)]  # right first, then left first, in turn
+    out = order.copy()
+    out[swap], out[swap + 1] = order[swap + 1], order[swap]
+    return out
+
+
 class _HoleMap(GrowingGrid):
     m: np.ndarray
     seen: np.ndarray
@@ -98,8 +122,12 @@ class _HoleMap(GrowingGrid):
         d = np.maximum(np.hypot(v[:, 0], v[:, 1]), 1e-9)
         self.ensure_rays(sensor_xy, o + v * (1.0 + 0.5 * p.hole_width / d)[:, None])
         sx, sy = sensor_xy
+        if p.draw_order != "beam":
+            order = mirror_order(np.concatenate((beams.hits, beams.clears)), beams.sensor,
+                                 p.draw_order == "outside-in")
+            ends, hit = ends[order], hit[order]
         draw_rays(self.m, self.seen, self.origin_x, self.origin_y, self.resolution, sx, sy,
-                  np.ascontiguousarray(ends), hit, p.hole_width, p.map_quality)
+                  np.ascontiguousarray(ends), np.ascontiguousarray(hit), p.hole_width, p.map_quality)
 
     def to_occupancy(self, occupied_value: float) -> OccupancyGrid:
         """Occupancy from hole-map values. The hole map draws each wall as a V-shaped valley

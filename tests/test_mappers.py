@@ -67,14 +67,16 @@ def arena_trial(request):
 # by that difference, not widened. The kNN metric never penalises spurious walls, so the reverse error is
 # bounded too: by 2 cells for hector, and by one map cell (5) for coreslam, whose hole map draws every
 # wall as a valley hole_width wide. The trajectory is held to an ATE bound. coreslam runs as tinySLAM, every scan
-# searched and taken as it is (match_evidence=0, odometry_fusion off, latency 0; fused, perfect wheels would leave
-# the searches nothing to show): by default, with these perfect wheels, it takes the odometry's path (ATE 0, see
-# test_coreslam_keeps_perfect_wheels_...), and its hole map drawn at the true poses scores 4.27 / 4.82 / 6.05
-# cells on trials 1-3, against 3.78 / 5.35 / 4.97 searched: the renderer's error, not the poses'.
+# searched and taken as it is (match_evidence=0, odometry_fusion off, latency 0, beam order; fused, perfect wheels
+# would leave the searches nothing to show): by default, with these perfect wheels, it takes the odometry's path
+# (ATE 0, see test_coreslam_keeps_perfect_wheels_...), and its hole map drawn at the true poses scores 4.27 /
+# 4.82 / 6.05 cells on trials 1-3, against 3.78 / 5.35 / 4.97 searched: the renderer's error, not the poses'.
 @pytest.mark.parametrize("cls,params,reverse_cells,ate_m", [
     (HectorMapper, HectorParams(), 2.0, 0.02),
-    (CoreSlamMapper, CoreSlamParams(match_evidence=0.0, odometry_fusion=False, latency=0), 5.0, 0.05),
-    (CoreSlamMapper, CoreSlamParams(search="pattern", match_evidence=0.0, odometry_fusion=False, latency=0), 5.0, 0.05),
+    (CoreSlamMapper, CoreSlamParams(match_evidence=0.0, odometry_fusion=False, latency=0, draw_order="beam"), 5.0,
+     0.05),
+    (CoreSlamMapper, CoreSlamParams(search="pattern", match_evidence=0.0, odometry_fusion=False, latency=0,
+                                    draw_order="beam"), 5.0, 0.05),
 ])
 def test_map_of_the_ideal_arena_scores_within_bounds(arena_trial, cls, params, reverse_cells, ate_m) -> None:
     sim, log = arena_trial

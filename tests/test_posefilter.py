@@ -143,14 +143,14 @@ def test_coreslam_with_mild_wheel_noise_ends_no_worse_than_dead_reckoning() -> N
     noise: tinySLAM's search alone drifts of itself and ends 2.5x worse than the odometry; fused with the
     odometry by their covariances (without latency the fused path stays near dead reckoning, its learner blinded by
     a map drawn at the fused poses; with coreslam's latency of 8 scans) it halves dead reckoning's error (odometry
-    0.267 m, fused 0.135 m, search alone 0.675 m)."""
+    0.267 m, fused 0.126 m, 0.135 with tinySLAM's beam draw order; search alone 0.675 m)."""
     from smokenav.algorithms.coreslam import CoreSlamMapper, CoreSlamParams
     from smokenav.algorithms.odometry import OdometryMapper
 
     err, scans = trial_runner("gen-office-0", "tour", ["odom-random"])
     odometry, _ = err(OdometryMapper, OdometryMapper.Params())
     bound = 1.1 * odometry + 0.01
-    bare, info0 = err(CoreSlamMapper, CoreSlamParams(odometry_fusion=False, latency=0))  # tinySLAM's
+    bare, info0 = err(CoreSlamMapper, CoreSlamParams(odometry_fusion=False, latency=0, draw_order="beam"))  # tinySLAM's
     assert "fused_matches" not in info0
     assert bare > bound, "the search alone must break the bound here, or the test shows nothing"
     fused, info = err(CoreSlamMapper, CoreSlamParams())

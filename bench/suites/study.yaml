@@ -25,7 +25,7 @@ datasets:
   - {label: r32-smoke-late-2, log: "sim:r32-arena:smoke-late-2"}
 mappers:
   - {name: hector, params: {map_levels: 5, map_resolution: 0.01}, label: hector}
-  - {name: coreslam, params: {map_resolution: 0.01, match_evidence: 0.0, odometry_fusion: false, latency: 0}, label: coreslam}
+  - {name: coreslam, params: {map_resolution: 0.01, match_evidence: 0.0, odometry_fusion: false, latency: 0, draw_order: beam}, label: coreslam}
   - {name: gmapping, params: {delta: 0.01, matchEvidence: 0.0}, label: gmapping}
   - {name: karto, params: {resolution: 0.01}, label: karto}
   - {name: lago, params: {resolution: 0.01}, label: lago}
