@@ -138,11 +138,11 @@ PRESETS: dict[str, GmappingParams] = {
 # two onto the map made z about 1 whatever the rest did (exactly 1 when one run of beams carries the gain). A run
 # of 1/16 of the scan (gridwitness.BATCHES) is 11-22 degrees of a 180-360 degree laser, longer than a surface's
 # stretch of beams that err together at a room's scale, and 16 sums still give the error with 15 degrees of
-# freedom. The evidence is
-# the exponential average of the updates' z over EVIDENCE_MEMORY updates (their plain mean until that many are
-# seen), each z capped so that one large gain does not stand for ten updates, and it is judged once the memory is
-# full. On the 36 development logs (README, "Perfect wheels in gmapping") the ideal ones' evidence stayed under
-# 0.84 from the first judgement on (one open hall reached 1.75) and the ones with wheel noise never fell under 1.09.
+# freedom. The evidence is the exponential average of the updates' z over EVIDENCE_MEMORY updates (their plain
+# mean until that many are seen), each z capped so that one large gain does not stand for ten updates, and it is
+# judged once the memory is full. On the 36 development logs (README, "Perfect wheels in gmapping") the ideal
+# ones' evidence stayed under 0.84 from the first judgement on (one open hall reached 1.75) and the ones with wheel
+# noise never fell under 1.09.
 EVIDENCE_MEMORY = 10
 EVIDENCE_WARMUP = 10
 EVIDENCE_CAP = 10.0
