@@ -35,7 +35,7 @@ def test_coreslam_has_no_handedness_a_mirrored_log_drifts_the_mirrored_way() -> 
     """gen-office-0 (a development world), route ``tour``, URG-04LX, the catalogue's wheel noise, and the same
     log mirrored. The heading error's mean over the run, averaged over the two, is the part of the drift no
     world explains: with tinySLAM's beam order it is -0.055 rad (clockwise on both: 0.012 and -0.123), with the
-    default mirrored order -0.007 (0.045 and -0.060), and the ATE falls 0.135 / 0.169 -> 0.071 / 0.081 m."""
+    default order (outside-in) -0.011 (0.035 and -0.056), and the ATE falls 0.135 / 0.169 -> 0.126 / 0.109 m."""
     sim = simulate_trial("gen-office-0", "tour", ["odom-random"], seed=0,
                          sensors=RobotSensors(laser=LASER_MODELS["urg-240"]))
     drift = []
