@@ -44,7 +44,7 @@ from . import kernels
 from .api import MapperOutput, SensorSetup
 from .degeneracy import MATCH_VAR_R, PRIOR_VAR_T, along_axis, degeneracy, fusion_weight, weak_axis_variance
 from .evidence import EvidenceRule, MatchEvidence, RecentMaps
-from .gridwitness import climb_gain_z
+from .gridwitness import climb_gain_z, weak_axis_cut
 from .kernels.gmatch import likelihood_and_score, match_particles, optimize, proposal
 from .kernels.gridmap import crop_box
 from .kernels.sharedgrid import TilePool, occupancy_image
@@ -418,12 +418,18 @@ class GmappingMapper:
     def _witness_z(self, b: TileBeams, pose: NDArray[np.float64], free_delta: float) -> float:
         """How far a match beats the odometry on the odometry's own map (:func:`gain_z`): the scan climbs from the
         odometric pose ``pose`` on the witness's map, built from the odometry alone, and its log-likelihood gain
-        there is judged. The witness is independent of the particles, so what they took cannot vouch for itself."""
+        there is judged. The witness is independent of the particles, so what they took cannot vouch for itself.
+        With ``weakAxisFusion``, the climb's lead along the scan's weak axis is cut first (:func:`weak_axis_cut`,
+        as hector's and coreslam's witness): a slide along a corridor is no evidence against the odometry."""
         assert self.ps is not None
         p, pl = self.p, self.pool
         t = self.ps.tables[self._P + 1 + self.recent.older]
         args = (t, pl.vh, pl.sxy, self.origin[0], self.origin[1], p.delta, b.ranges, b.angles, b.weights, self.mount)
-        return climb_gain_z(args, pose, p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep, p.iterations)
+        lin, ang = self.lin, self.ang
+        cut = ((lambda best: weak_axis_cut(b, self.mount, best, pose, lin, ang, p.delta, p.lstep, p.astep,
+                                           p.iterations)) if p.weakAxisFusion else None)
+        return climb_gain_z(args, pose, p.sigma, p.lsigma, p.kernelSize, free_delta, p.lstep, p.astep, p.iterations,
+                            cut)
 
     def _adopt_witness(self, pose: NDArray[np.float64]) -> None:
         """At the evidence's first judgement, trusted: every particle becomes the witness (its map, path and pose),

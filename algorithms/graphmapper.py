@@ -3,13 +3,15 @@ every scan (nodes, and odometry fill-in between them), and the map rendered from
 
 Parameter names and defaults are slam_karto's (open_karto's Mapper), in SI units; open_karto squares
 three of them internally (distance and angle variance penalties, coarse loop variance), which appear
-here already squared. Six defaults differ, measured on the shared logs and generated worlds (README): beams
+here already squared. Seven defaults differ, measured on the shared logs and generated worlds (README): beams
 are used to 20 m (open_karto: 12 m), scans between nodes are matched against the node buffer for their pose
 (``fill_in=match``) instead of composed from odometry, loop closures pass the loop gate (:mod:`.loopgate`),
 the back end down-weights closures the rest of the graph contradicts (``dcs_phi``, Dynamic Covariance Scaling:
 :mod:`.graph.spa`), and where the match's response cannot place the scan along an axis (a featureless
 corridor's) the odometry does (``ambiguity_fusion``), as it does along the axis the scan's own surfaces
-constrain least (``weak_axis_fusion``). The ``open-karto`` preset restores all six.
+constrain least (``weak_axis_fusion``). And where a witness (gmapping's, :mod:`.pathwitness`) finds that no
+match beats the odometry, the nodes take the odometry (``match_evidence``). The ``open-karto`` preset restores
+all seven.
 """
 
 from __future__ import annotations
@@ -19,20 +21,24 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from smokenav.core.errors import MapperError
-from smokenav.core.geometry import Pose2D
+from smokenav.core.geometry import Pose2D, se2_compose
 from smokenav.core.log import Frame
 from smokenav.core.trajectory import Trajectory2D
 
 from . import kernels
 from .api import MapperOutput, SensorSetup
 from .beams import BeamProjector, Beams
+from .evidence import EvidenceRule
 from .graphslam import FrontEndSettings, GraphBackend, GraphFrontEnd
 from .kernels import GridMap, UpdateModel
 from .params import param, validate
+from .pathwitness import PathWitness
 from .poses import OdometryDelta, ScanPoses
 from .scanmatch import Penalties, SearchSpace
+from .tilemaps import TileBeams, tile_beams
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +118,18 @@ class GraphMapperParams:
     dcs_phi: float = param(7.81, "Dynamic Covariance Scaling of loop closures and near-chain links in the back end "
                            "(Agarwal et al. 2013): a closure of chi^2 above this has its information scaled by "
                            "(2 phi / (phi + chi^2))^2 (0: off, as open_karto)", minimum=0.0)
+    match_evidence: float = param(
+        1.0, "how much better than the odometry a match must keep proving (gmapping's matchEvidence: a map of the "
+        "odometry's own recent scans, judged on gmapping's schedule of 1 m or 0.5 rad, averaged over about the last "
+        "10 judgements and over the whole run); where both are below this, the scan cannot tell the odometry from "
+        "right: a node takes the odometric pose, the scans between nodes the odometry's, and no closure is added "
+        "(trusted_closure_chi2); at the first judgement the graph takes the "
+        "odometry's path. 0: every node is matched (open_karto)", minimum=0.0)
+    trusted_closure_chi2: float = param(
+        0.0, "match_evidence: while the odometry is trusted, a near-chain link or loop closure is added only if its "
+        "pose lies beyond this Mahalanobis^2 of the node's odometric pose under the match's own covariance; 0 (the "
+        "default): none is added, and none is searched for. With perfect wheels every closure that passed 16.27 "
+        "(chi^2 with 3 degrees of freedom at 0.999, the loop gate's quantile) was false: README", minimum=0.0)
     range_threshold: float = param(20.0, "beams longer than this are not used (open_karto's RangeThreshold, 12 m "
                                    "there)", "m", minimum=0.0)
     min_points: int = param(10, "scans with fewer usable points are not made nodes", minimum=1)
@@ -140,7 +158,7 @@ class GraphMapperParams:
                       self.minimum_angle_penalty, self.coarse_search_angle_offset, self.coarse_angle_resolution,
                       self.fine_search_angle_offset), self.loop_gate_chi2, self.weak_axis_fusion,
             self.ignore_unseen, self.surface_incidence, self.ambiguity_fusion, self.ambiguity_span,
-            self.ambiguity_surface_points)
+            self.ambiguity_surface_points, self.trusted_closure_chi2)
 
 
 class GraphMapper:
@@ -167,6 +185,14 @@ class GraphMapper:
         self.without_odometry = 0
         self.since_known = True  # every frame since the last node had odometry
         self.backend_runs: list[tuple[int, int, float]] = []  # scan index, nodes, CPU s of each back-end run
+        # match_evidence: the odometry's own pose and the test's maps (PathWitness, the rule's memory, warm-up and
+        # window gmapping's); the graph keeps no map of its own, so the witness's "map" is only its start pose
+        self.witness: PathWitness[Pose2D] | None = (
+            PathWitness(EvidenceRule(params.match_evidence), sensor.laser_mount, lambda pose: pose,
+                        lambda start, b, pose: None) if params.match_evidence > 0.0 else None)
+        self._witness_ranges = (min(params.range_threshold, sensor.geometry.range_max), sensor.geometry.range_max)
+        self.trusted = False
+        self._witnessed: list[int] = []  # the ScanPoses entries whose witness pose was kept (witness.key())
 
     def make_backend(self, params: Any) -> GraphBackend:
         raise NotImplementedError
@@ -174,14 +200,18 @@ class GraphMapper:
     def process(self, frame: Frame) -> Pose2D:
         delta, _ = self.odom.step(frame.odometry)
         blind = frame.odometry is None
+        witness = self.witness
+        if witness is not None:
+            witness.move(frame.odometry)
         if blind:
             self.without_odometry += 1
             self.since_known = False
+            self.trusted = False  # no odometry to trust until the witness judges it again
         self.since = self.since.compose(delta)
         self.estimate = self.estimate.compose(delta)
         last = len(self.scans) - 1
         still = not blind and not self._moved(self.since)
-        if last >= 0 and still and self.p.fill_in == "odometry":
+        if last >= 0 and still and (self.p.fill_in == "odometry" or self.trusted):
             return self._offset(frame.stamp_ns, last)
         b = self.beams.project(frame.scan, frame.beam_confidence)
         if b.hits.shape[0] < self.p.min_points:
@@ -196,17 +226,29 @@ class GraphMapper:
                 est = Pose2D.from_array(self.front.localize(guess, b.hits, not blind))
                 rel = node.between(est)
                 if not (blind and self._moved(rel)):
-                    self.poses.offset(frame.stamp_ns, last, rel)
+                    self._keep(stamp_ns=frame.stamp_ns, key=last, offset=rel)
                     self.estimate = est
                     self._record(frame.stamp_ns)
                     return est
                 guess = est.as_array()
+        odometry = self.since.as_array() if self.since_known and last >= 0 else None
+        tb = None
+        if witness is not None:
+            if last < 0:
+                witness.start(Pose2D.from_array(guess))
+            elif witness.due:
+                tb = tile_beams(frame, *self._witness_ranges, False, 0)
+                self._judge(witness, tb, odometry is not None)
+                if self.trusted:  # from the last node as it now is (the witness's, if it was just adopted)
+                    guess = se2_compose(self.front.graph.poses[last], self.since.as_array())
         runs = len(self.front.backend_runs)
-        pose = self.front.add_scan(guess, b.hits, self.since.as_array() if self.since_known and last >= 0 else None)
+        pose = self.front.add_scan(guess, b.hits, odometry, self.trusted)
         for nodes, ns in self.front.backend_runs[runs:]:  # the back end ran for this scan
             self.backend_runs.append((len(self.online), nodes, ns * 1e-9))
         self.scans.append(b)
-        self.poses.key(frame.stamp_ns, len(self.scans) - 1)
+        self._keep(frame.stamp_ns, len(self.scans) - 1)
+        if witness is not None:
+            witness.integrate(b, tb)
         self.since = Pose2D()
         self.since_known = True
         self.estimate = Pose2D.from_array(pose)
@@ -218,9 +260,46 @@ class GraphMapper:
                 or abs(d.theta) >= self.p.minimum_travel_heading)
 
     def _offset(self, stamp_ns: int, last: int) -> Pose2D:
-        self.poses.offset(stamp_ns, last, self.since)
+        self._keep(stamp_ns, last, self.since)
         self._record(stamp_ns)
         return self.estimate
+
+    def _keep(self, stamp_ns: int, key: int, offset: Pose2D | None = None) -> None:
+        """Record a scan's pose (a node's key, or an offset from node ``key``), and the witness's pose there
+        while the witness keeps its path."""
+        if offset is None:
+            self.poses.key(stamp_ns, key)
+        else:
+            self.poses.offset(stamp_ns, key, offset)
+        w = self.witness
+        if w is not None and key >= 0 and w.whole is not None:
+            w.key()
+            self._witnessed.append(len(self.poses) - 1)
+
+    def _judge(self, witness: PathWitness[Pose2D], tb: TileBeams, known: bool) -> None:
+        """At a node due for the witness, before its scan is added: whether the odometry is trusted from here
+        (only with the odometry since the last node ``known``); at the first judgement, trusted, the graph and
+        every scan so far take the witness's path."""
+        trusted = witness.judge(tb) and known
+        if trusted and witness.evidence.first_judgement:
+            _, path = witness.adopt()
+            self._adopt(path)
+        self.trusted = trusted
+
+    def _adopt(self, path: NDArray[np.float64]) -> None:
+        """The witness's pose at every scan kept since the first node (``path``, in :attr:`_witnessed` order):
+        the nodes take theirs (:meth:`GraphFrontEnd.adopt`), and the scans between nodes their offsets there."""
+        keys, is_key = self.poses.keys(), self.poses.key_mask()
+        rows = np.asarray(self._witnessed, dtype=np.int64)
+        nodes = np.full((len(self.front.graph), 3), np.nan)
+        nodes[keys[rows[is_key[rows]]]] = path[is_key[rows]]
+        if np.isnan(nodes).any():
+            raise MapperError(f"{self.name}: the witness's path misses {int(np.isnan(nodes[:, 0]).sum())} nodes")
+        self.front.adopt(nodes)
+        for r, p in zip(rows[~is_key[rows]], path[~is_key[rows]]):
+            self.poses.set_offset(int(r), Pose2D.from_array(nodes[keys[r]]).between(Pose2D.from_array(p)))
+        self.estimate = Pose2D.from_array(nodes[-1])
+        self._witnessed = []
 
     def _record(self, stamp_ns: int) -> None:
         e = self.estimate
@@ -249,6 +328,10 @@ class GraphMapper:
                 # measured here, inside process() (whose CPU the runner measures), for the growth figures
                 "backend_cpu_s": sum(r[2] for r in self.backend_runs),
                 "backend_runs": [list(r) for r in self.backend_runs]}
+        if self.witness is not None:  # the matches' evidence over the odometry at the end
+            info.update(self.witness.summary())
+            info["odometric_nodes"] = self.front.trusted_scans
+            info["closures_against_odometry"] = self.front.trusted_closures
         noise = self.front.gate.noise()
         if noise is not None:  # what the front end learned of the odometry (loop gate, weak-axis fusion)
             info["odometry_noise"] = noise.summary()

@@ -63,6 +63,7 @@ class FrontEndSettings:
     ambiguity_fusion: bool = True  # fuse the match with the odometry along its response's widest axis by their variances
     ambiguity_span: float = 0.5  # ambiguous: plausible positions spread as a uniform spread over this fraction of the window
     ambiguity_surface_points: float = 0.0  # and the scan's surfaces see at most this many points head-on along the axis (0: any)
+    trusted_closure_chi2: float = 0.0  # odometry trusted: no closure within this Mahalanobis^2 of it (0: none at all)
 
 
 
@@ -228,6 +229,9 @@ class GraphFrontEnd:
         self.optimizations = 0
         self.backend_runs: list[tuple[int, int]] = []  # per back-end run: nodes, CPU ns (graph build, solve, update)
         self.degenerate_scans = 0  # scans whose position along their weak axis was the odometry's
+        self._trusted = False  # the node being added takes the odometry (add_scan's ``trusted``)
+        self.trusted_scans = 0  # nodes that took the odometric pose
+        self.trusted_closures = 0  # closures added while the odometry was trusted, contradicting it
         self._fill: PreparedGrid | None = None
         self._fill_key: tuple[int, int] | None = None
 
@@ -342,9 +346,12 @@ class GraphFrontEnd:
 
     # --- the pipeline -------------------------------------------------------------------------
     def add_scan(self, guess: NDArray[np.float64], local: NDArray[np.float64],
-                 odometry: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+                 odometry: NDArray[np.float64] | None = None, trusted: bool = False) -> NDArray[np.float64]:
         """Match, add and link one node (loop closure included); returns its pose. ``odometry`` is the
-        odometric increment since the last node (None: not known), the loop gate's second witness."""
+        odometric increment since the last node (None: not known), the loop gate's second witness. ``trusted``
+        (with ``odometry``): the odometry is trusted (a witness's judgement, :mod:`.evidence`), so the node takes
+        the odometric pose, linked to the last by the odometry under the match's covariance, and closures are
+        added only where they contradict it (:meth:`_contradicts`)."""
         g = self.graph
         if len(g) == 0:
             k = g.add_node(guess, local)
@@ -355,8 +362,13 @@ class GraphFrontEnd:
         geometry = self._geometry(local)
         # the gate learns the odometry's noise from the raw match: fused, it would learn its own prediction back
         self.gate.add(_between(prev, m.pose), _rotate_cov(m.covariance, float(prev[2])), odometry, geometry)
+        self._trusted = trusted and odometry is not None
         weak = None
-        if odometry is not None and (self.s.weak_axis_fusion or self.s.ambiguity_fusion):
+        if self._trusted:
+            assert odometry is not None
+            m = Match(se2_compose(prev, odometry), m.covariance, m.response)
+            self.trusted_scans += 1
+        elif odometry is not None and (self.s.weak_axis_fusion or self.s.ambiguity_fusion):
             odometric = self._odometric(prev, odometry)
             weak = self._weak_axis(geometry, m, odometric, odometry, local)
             if weak is not None:
@@ -365,13 +377,15 @@ class GraphFrontEnd:
         self._link(k - 1, k, m.pose, m.covariance)
         means, covs = [m.pose], [m.covariance]
         self._link_chain(self.running, k, m.pose, m.covariance)
-        for chain in self._near_chains(k):
+        # trusted, with no closure to be added against the odometry: nothing to match for one
+        closing = not (self._trusted and self.s.trusted_closure_chi2 <= 0.0)
+        for chain in self._near_chains(k) if closing else ():
             if len(chain) < self.s.loop_match_minimum_chain_size:
                 continue
             nm = self._match(self.seq, local, g.poses[k], chain, False, True)
             if weak is not None:
                 nm = _odometry_along(nm, g.poses[k], *weak)
-            if nm.response > self.s.link_match_minimum_response_fine - 1e-9:
+            if nm.response > self.s.link_match_minimum_response_fine - 1e-9 and self._contradicts(k, nm):
                 means.append(nm.pose)
                 covs.append(nm.covariance)
                 self._link_chain(chain, k, nm.pose, nm.covariance, True)
@@ -379,7 +393,7 @@ class GraphFrontEnd:
         if len(means) > 1:
             g.set_pose(k, _weighted_mean(means, covs))
         self._add_running(k)
-        if self.s.do_loop_closing:
+        if self.s.do_loop_closing and closing:
             self._try_close_loop(k)
         return g.poses[k].copy()
 
@@ -534,7 +548,8 @@ class GraphFrontEnd:
                     and coarse.covariance[0, 0] < self.s.loop_match_maximum_variance_coarse
                     and coarse.covariance[1, 1] < self.s.loop_match_maximum_variance_coarse):
                 fine = self._match(self.seq, local, coarse.pose, chain, False, True, loop=True)
-                if fine.response >= self.s.loop_match_minimum_response_fine and self._compatible(chain, k, fine):
+                if (fine.response >= self.s.loop_match_minimum_response_fine and self._contradicts(k, fine)
+                        and self._compatible(chain, k, fine)):
                     g.set_pose(k, fine.pose)
                     self._link_chain(chain, k, fine.pose, fine.covariance, True)
                     self.correct_poses()
@@ -543,6 +558,36 @@ class GraphFrontEnd:
                     region = self._loop_region(k)
             chain, start = self._loop_candidates(k, start, region)
         return closed
+
+    def _contradicts(self, k: int, m: Match) -> bool:
+        """Whether a closure's match ``m`` of node ``k`` is to be added: always, but while the odometry is
+        trusted only where it puts the node beyond ``trusted_closure_chi2`` (Mahalanobis², the match's own
+        covariance) of its odometric pose (never at 0). One within it says only what the trusted odometry says,
+        and added it would move the graph by the match's own noise."""
+        if not self._trusted:
+            return True
+        if self.s.trusted_closure_chi2 <= 0.0:
+            return False
+        r = m.pose - self.graph.poses[k]
+        r[2] = math.remainder(float(r[2]), 2.0 * math.pi)
+        try:
+            d2 = float(r @ np.linalg.solve(m.covariance, r))
+        except np.linalg.LinAlgError:
+            return True
+        if d2 > self.s.trusted_closure_chi2:
+            self.trusted_closures += 1
+            return True
+        return False
+
+    def adopt(self, path: NDArray[np.float64]) -> None:
+        """At a witness's first judgement, trusted: every node takes the witness's pose (``path``, one per
+        node) and every edge its relative pose there, so the matches made before leave nothing behind."""
+        g = self.graph
+        if path.shape != (len(g), 3):
+            raise ValueError(f"adopt needs one pose per node: {path.shape[0]} poses for {len(g)} nodes")
+        g.set_poses(path)
+        for e, (i, j) in enumerate(zip(g.edge_i, g.edge_j)):
+            g.edge_z[e] = _between(path[i], path[j])
 
     def _compatible(self, chain: list[int], k: int, fine: Match) -> bool:
         """The loop gate (:mod:`.loopgate`): off at ``loop_gate_chi2`` 0."""

@@ -60,6 +60,25 @@ def climb_gain_z(args: tuple[Any, ...], pose: NDArray[np.float64], sigma: float,
     return gain_z(gain[np.isfinite(gain)], BATCHES)
 
 
+def weak_axis_cut(b: TileBeams, mount: NDArray[np.float64], best: NDArray[np.float64], pose: NDArray[np.float64],
+                  lin: float, ang: float, delta: float, lstep: float, astep: float, iterations: int
+                  ) -> NDArray[np.float64]:
+    """The match ``best`` with its lead on ``pose`` along the scan's weak axis cut to the share its variance there
+    earns against the odometry's prior noise over the travel since the last update (``lin`` m, ``ang`` rad), as
+    the weak-axis fusions take their matches (gmapping's ``weakAxisFusion``): a scan cannot witness against the
+    odometry along a direction it cannot fix. A remainder within the climb's finest step (``lstep``, ``astep``
+    halved ``iterations`` times) is no move."""
+    d = degeneracy(base_points(b, mount))
+    w = fusion_weight(weak_axis_variance(d, delta), PRIOR_VAR_T * motion_units(np.array([lin, 0.0, ang])))
+    if w is None:
+        return best
+    cut = along_axis(best, pose, d.weak_axis, w)
+    fine = 0.5 ** iterations
+    if math.hypot(cut[0] - pose[0], cut[1] - pose[1]) < lstep * fine and abs(cut[2] - pose[2]) < astep * fine:
+        return pose.copy()  # what is left of the match the climb could not have resolved: it has not moved
+    return cut
+
+
 @dataclass(frozen=True, slots=True)
 class LikelihoodModel:
     """The scan matcher's settings the witness uses: slam_gmapping's defaults (see GmappingParams)."""
@@ -123,21 +142,8 @@ class LikelihoodWitness:
         return self.evidence.judge(self.last_z)
 
     def _along(self, b: TileBeams, best: NDArray[np.float64], pose: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The match with its lead on ``pose`` along the scan's weak axis cut to the share its variance there earns
-        against the odometry's prior noise over the travel since the last update, as the weak-axis fusions take
-        their matches (gmapping's ``weakAxisFusion``): a scan cannot witness against the odometry along a direction
-        it cannot fix. A remainder within the climb's finest step is no move."""
-        d = degeneracy(base_points(b, self.mount))
-        units = motion_units(np.array([self.lin, 0.0, self.ang]))
-        w = fusion_weight(weak_axis_variance(d, self.model.delta), PRIOR_VAR_T * units)
-        if w is None:
-            return best
-        cut = along_axis(best, pose, d.weak_axis, w)
         m = self.model
-        fine = 0.5 ** m.iterations  # the climb's finest step, a share of its first
-        if math.hypot(cut[0] - pose[0], cut[1] - pose[1]) < m.lstep * fine and abs(cut[2] - pose[2]) < m.astep * fine:
-            return pose.copy()  # what is left of the match the climb could not have resolved: it has not moved
-        return cut
+        return weak_axis_cut(b, self.mount, best, pose, self.lin, self.ang, m.delta, m.lstep, m.astep, m.iterations)
 
     def integrate(self, b: TileBeams, pose: NDArray[np.float64]) -> None:
         """The scan into both recent maps at the odometric pose, the older one first started again when due."""

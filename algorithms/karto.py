@@ -41,7 +41,7 @@ class KartoMapper(GraphMapper):
     Params = KartoParams
     presets: ClassVar[dict[str, KartoParams]] = {
         "open-karto": KartoParams(range_threshold=12.0, fill_in="odometry", loop_gate_chi2=0.0, dcs_phi=0.0,
-                                  ambiguity_fusion=False, weak_axis_fusion=False)}
+                                  ambiguity_fusion=False, weak_axis_fusion=False, match_evidence=0.0)}
 
     def make_backend(self, params: KartoParams) -> SpaBackend:
         return SpaBackend(params.spa_max_iterations, params.dcs_phi)

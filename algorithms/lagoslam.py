@@ -72,7 +72,7 @@ class LagoSlamMapper(GraphMapper):
     Params = LagoSlamParams
     presets: ClassVar[dict[str, LagoSlamParams]] = {
         "open-karto": LagoSlamParams(range_threshold=12.0, fill_in="odometry", loop_gate_chi2=0.0, dcs_phi=0.0,
-                                     ambiguity_fusion=False, weak_axis_fusion=False)}
+                                     ambiguity_fusion=False, weak_axis_fusion=False, match_evidence=0.0)}
 
     def make_backend(self, params: LagoSlamParams) -> LagoBackend:
         return LagoBackend(params.refine, params.lago_tree, params.dcs_phi)

@@ -47,6 +47,16 @@ class ScanPoses:
         """Which scans were recorded as keys (the rest are offsets from a key)."""
         return np.asarray(self._is_key, dtype=bool)
 
+    def keys(self) -> NDArray[np.int64]:
+        """Each scan's key index (-1: before the first key)."""
+        return np.asarray(self._keys, dtype=np.int64)
+
+    def set_offset(self, row: int, offset: Pose2D) -> None:
+        """Scan ``row``'s offset from its key replaced (a scan recorded as an offset only)."""
+        if self._is_key[row]:
+            raise ValueError(f"scan {row} is a key; it has no offset to set")
+        self._offsets[row] = (offset.x, offset.y, offset.theta)
+
     def key(self, stamp_ns: int, key_index: int) -> None:
         self._stamps.append(int(stamp_ns))
         self._keys.append(key_index)

@@ -3,6 +3,7 @@ of an effect-free log."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -26,6 +27,7 @@ from smokenav.diagnose.twin import build_twin
 from smokenav.diagnose.where import where
 
 from smokenav.core.grid import OccupancyGrid
+from smokenav.core.log import Log
 from smokenav.core.trajectory import Trajectory2D
 
 
@@ -378,12 +380,25 @@ def test_two_withheld_effects_are_both_selected_and_share_the_gap() -> None:
     assert all(v > 0 for v in es.shapley) and es.share > 0.8
 
 
-def test_without_ground_truth_an_effected_twin_is_scored_against_the_mappers_path_on_it() -> None:
+def test_without_ground_truth_an_effected_twin_is_scored_against_the_mappers_path_on_it(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     """Without ground truth the log's odometry is scored against karto's path on it; a range-noise twin scored
     against its true path has perfect odometry, and would leave the noise karto's path takes from the ranges to an
-    odometry effect. Scored as the log was (``_as_the_log``), it shows the log's figure."""
+    odometry effect. Scored as the log was (``_as_the_log``), it shows the log's figure. karto matches every node
+    here (``match_evidence`` 0, open_karto's): by default, on these perfect wheels its witness finds that no match
+    beats the odometry and its path is the odometry's, so its path takes no range noise to restate."""
+    from smokenav.algorithms.params import base_params
+    from smokenav.algorithms.plugins import default_registry
+    from smokenav.algorithms.runner import RunResult, Stage, run_mapper
+    from smokenav.diagnose import diagnosis
     from smokenav.diagnose.diagnosis import _as_the_log
-    from smokenav.diagnose.gap import run
+
+    def run(log: Log, mapper: str, seed: int = 0) -> RunResult:
+        cls = default_registry().load("mapper", mapper)
+        params = dataclasses.replace(base_params(cls, None, mapper), match_evidence=0.0)
+        return run_mapper(log, Stage(mapper, cls, params), seed)
+
+    monkeypatch.setattr(diagnosis, "run", run)
     from smokenav.diagnose.twin import build_twin
     from smokenav.diagnose.where import odometry_against, where
     from smokenav.datasets.sim.effects import parse_effect

@@ -226,8 +226,13 @@ def arena(request):
 
 
 # The same bounds as the other mappers on the ideal arena (kNN <= 6 ground-truth cells, see test_mappers;
-# reverse error <= 2 cells; ATE <= 0.02 m).
-@pytest.mark.parametrize("cls,params", [(KartoMapper, KartoParams()), (LagoSlamMapper, LagoSlamParams())])
+# reverse error <= 2 cells; ATE <= 0.02 m). The matcher is what is tested on these perfect wheels, so the witness
+# (match_evidence), which would hand them the odometry, is off: see test_graph_witness for it.
+MATCHED = {"match_evidence": 0.0}
+
+
+@pytest.mark.parametrize("cls,params", [(KartoMapper, KartoParams(**MATCHED)),
+                                        (LagoSlamMapper, LagoSlamParams(**MATCHED))])
 def test_graph_mappers_map_the_ideal_arena_within_bounds(arena, cls, params) -> None:
     sim, log = arena
     r = run_mapper(log, Stage(cls.name, cls, params), 0)
@@ -241,7 +246,7 @@ def test_graph_mappers_map_the_ideal_arena_within_bounds(arena, cls, params) -> 
 def test_loop_closure_edges_are_consistent_with_the_optimised_graph(arena) -> None:
     """After optimisation every edge is nearly satisfied: chi2 per edge is small."""
     _, log = arena
-    m = KartoMapper(KartoParams(), sensor_setup(log), 0)
+    m = KartoMapper(KartoParams(**MATCHED), sensor_setup(log), 0)
     for f in log:
         m.process(f)
     m.front.correct_poses()
@@ -284,7 +289,7 @@ def test_without_odometry_scans_are_matched_and_nodes_follow_the_matched_motion(
     r = run_mapper(blind, Stage("karto", KartoMapper, KartoParams()), 0)
     assert r.output.info["scans_without_odometry"] == len(log)
     # nodes only where the matched motion passed the travel thresholds, as with odometry
-    with_odom = run_mapper(log, Stage("karto", KartoMapper, KartoParams()), 0).output.info["nodes"]
+    with_odom = run_mapper(log, Stage("karto", KartoMapper, KartoParams(**MATCHED)), 0).output.info["nodes"]
     assert 0.7 * with_odom <= r.output.info["nodes"] <= 1.3 * with_odom
     e = ate(r.output.trajectory, sim.truth)
     assert e.matched == len(log) and e.translation_m.rmse <= 0.05
@@ -298,7 +303,7 @@ def test_scans_between_nodes_follow_odometry_or_the_match(arena) -> None:
     _, log = arena
     odom, _, _ = log.odometry_at_scans()
     for fill, tol in (("odometry", 1e-9), ("match", 0.011)):
-        m = KartoMapper(KartoParams(range_threshold=12.0, fill_in=fill), sensor_setup(log), 0)
+        m = KartoMapper(KartoParams(range_threshold=12.0, fill_in=fill, **MATCHED), sensor_setup(log), 0)
         for f in log:
             m.process(f)
         t = m.finish().trajectory
@@ -316,11 +321,14 @@ def test_scans_between_nodes_follow_odometry_or_the_match(arena) -> None:
 
 
 @pytest.mark.parametrize("cls", [KartoMapper, LagoSlamMapper])
-def test_two_rooms_alike_are_not_folded_onto_each_other_with_perfect_odometry(cls) -> None:
+@pytest.mark.parametrize("evidence", [None, 0.0], ids=["defaults", "matched"])
+def test_two_rooms_alike_are_not_folded_onto_each_other_with_perfect_odometry(cls, evidence) -> None:
     """gen-repeated-rooms-1 (identical rooms side by side, the route driven twice, a 180 deg / 512-beam
     laser, ideal odometry): a scan in one room matches the other room's chain one room-pitch off, and open_karto's
     response and variance checks accept it (ATE 0.44 m with the gate off, against odometry's 0). The loop gate
-    refuses what neither the scan chain nor the odometry could have drifted by."""
+    refuses what neither the scan chain nor the odometry could have drifted by, with every node matched
+    (match_evidence 0), where the gate alone holds the map. At the defaults the witness trusts these wheels: the
+    nodes take them and no closure is sought while it does."""
     from dataclasses import replace
 
     from smokenav.algorithms.params import base_params
@@ -330,8 +338,14 @@ def test_two_rooms_alike_are_not_folded_onto_each_other_with_perfect_odometry(cl
                                                                           laser=LASER_MODELS["180-512"]))
     p = base_params(cls, None, cls.name)
     assert p.loop_gate_chi2 > 0.0, "the gate is on by default"
+    if evidence is not None:
+        p = replace(p, match_evidence=evidence)
     r = run_mapper(to_log(sim), Stage(cls.name, cls, p), 0)
-    assert r.output.info["loops_refused"] >= 1
+    info = r.output.info
+    if evidence is None:
+        assert info["odometric_nodes"] >= 0.9 * info["nodes"] and info["closures_against_odometry"] == 0, info
+    else:
+        assert info["loops_refused"] >= 1
     assert ate(r.output.trajectory, sim.truth).translation_m.rmse <= 0.02
 
 
