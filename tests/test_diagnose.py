@@ -242,8 +242,6 @@ def test_grid_rays_hit_a_wall_within_a_cell() -> None:
 def test_without_ground_truth_the_estimate_is_named_and_its_uncertainty_given() -> None:
     from smokenav.diagnose.diagnosis import diagnose
 
-    from smokenav.core.log import Log
-
     sim = simulate_trial("mrl-arena", None, ["latency:s=0.12"], drive_params=DriveParams(max_duration_s=40.0),
                          sensors=RobotSensors(sonar=None))
     full = to_log(sim)
@@ -392,6 +390,8 @@ def test_without_ground_truth_an_effected_twin_is_scored_against_the_mappers_pat
     from smokenav.algorithms.runner import RunResult, Stage, run_mapper
     from smokenav.diagnose import diagnosis
     from smokenav.diagnose.diagnosis import _as_the_log
+    from smokenav.diagnose.where import odometry_against
+    from smokenav.datasets.sim.effects import parse_effect
 
     def run(log: Log, mapper: str, seed: int = 0) -> RunResult:
         cls = default_registry().load("mapper", mapper)
@@ -399,10 +399,6 @@ def test_without_ground_truth_an_effected_twin_is_scored_against_the_mappers_pat
         return run_mapper(log, Stage(mapper, cls, params), seed)
 
     monkeypatch.setattr(diagnosis, "run", run)
-    from smokenav.diagnose.twin import build_twin
-    from smokenav.diagnose.where import odometry_against, where
-    from smokenav.datasets.sim.effects import parse_effect
-    from smokenav.datasets.sim.gridworld import GridWorld
 
     spec = "range-noise:sigma0=0.03,sigma1=0.0"
     sim = simulate_trial("mrl-arena", None, [spec], drive_params=DriveParams(max_duration_s=40.0),
