@@ -483,7 +483,7 @@ class GmappingMapper:
         weak = (d.weak_axis, weak_axis_variance(d, self.p.delta))
         noise = self.odometry_noise.noise()
         units = motion_units(acc)
-        w = fusion_weight(weak[1], (noise.var_t if noise is not None else PRIOR_VAR_T) * units)
+        w = fusion_weight(weak[1], (noise.along(weak[0]) if noise is not None else PRIOR_VAR_T) * units)
         if w is None:
             return weak, 1.0, ps.poses
         self.degenerate_updates += 1

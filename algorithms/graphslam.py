@@ -479,9 +479,9 @@ class GraphFrontEnd:
         axes = [a for a in (geometry, self._ambiguity(m, odometric, local)) if a is not None]
         if not axes:
             return None
-        noise = self.gate.noise()
-        var_o = (noise.var_t if noise is not None else PRIOR_VAR_T) * motion_units(odometry)
         axis, var_m = max(axes, key=lambda a: a[1])
+        noise = self.gate.noise()
+        var_o = (noise.along(axis) if noise is not None else PRIOR_VAR_T) * motion_units(odometry)
         w = fusion_weight(var_m, var_o)
         if w is None:
             return None

@@ -217,7 +217,7 @@ class HectorMapper:
         inc = last.between(predicted)  # the odometry since the last scan
         units = motion_units(inc.as_array())
         noise = self._noise
-        w = fusion_weight(var, (noise.var_t if noise is not None else PRIOR_VAR_T) * units)
+        w = fusion_weight(var, (noise.along(d.weak_axis) if noise is not None else PRIOR_VAR_T) * units)
         if w is None:
             self._turn_var = 0.0
             return matched

@@ -65,17 +65,25 @@ def compound(increments: list[NDArray[np.float64]], covs: list[NDArray[np.float6
 
 @dataclass(frozen=True, slots=True)
 class OdometryNoise:
-    """Odometry error per unit of motion (m + rad), learned from the sequential edges."""
+    """Odometry error per unit of motion (m + rad), learned from the sequential edges: along the robot's heading
+    (x, wheel scale and slip) and across it (y, heading error within the step) apart, as the odometry motion
+    model keeps them (Thrun, Burgard & Fox 2005, 5.4)."""
 
-    var_t: float  # m^2 per unit, each of x and y
+    var_x: float  # m^2 per unit, along the heading
+    var_y: float  # m^2 per unit, across it
     var_r: float  # rad^2 per unit
     bias: NDArray[np.float64]  # mean residual (x, y, theta) per unit: the systematic part
     samples: int
 
+    def along(self, axis: NDArray[np.float64]) -> float:
+        """The position variance per unit along a unit vector ``axis`` of the robot's frame."""
+        return float(axis[0]) ** 2 * self.var_x + float(axis[1]) ** 2 * self.var_y
+
     def summary(self) -> dict[str, float | int | list[float]]:
         """The model as a mapper's ``run.json`` reports it: σ per unit of motion, the bias, the samples."""
-        return {"sigma_t_per_unit": math.sqrt(self.var_t), "sigma_r_per_unit": math.sqrt(self.var_r),
-                "bias_per_unit": [float(b) for b in self.bias], "samples": self.samples}
+        return {"sigma_x_per_unit": math.sqrt(self.var_x), "sigma_y_per_unit": math.sqrt(self.var_y),
+                "sigma_r_per_unit": math.sqrt(self.var_r), "bias_per_unit": [float(b) for b in self.bias],
+                "samples": self.samples}
 
 
 def motion_units(o: NDArray[np.float64]) -> float:
@@ -157,10 +165,16 @@ class LoopGate:
                 bias[j] = weighted_median(rate[inf[:, j], j], w[inf[:, j], j])
         bias[2] = weighted_median(rate[:, 2], w[:, 2])
         e = r - bias[None, :] * m[:, None]
-        var_t = weighted_median(np.concatenate((e[inf[:, 0], 0] ** 2 / m[inf[:, 0]], e[inf[:, 1], 1] ** 2 / m[inf[:, 1]])),
-                                np.concatenate((w[inf[:, 0], 0], w[inf[:, 1], 1]))) / CHI2_TO_MEDIAN
+        # each position component from the matches that resolve it; one that too few resolve (a corridor's
+        # length, never seen end to end) is taken as noisy as the other
+        var = [weighted_median(e[inf[:, j], j] ** 2 / m[inf[:, j]], w[inf[:, j], j]) / CHI2_TO_MEDIAN
+               if inf[:, j].sum() >= MIN_SAMPLES else None for j in range(2)]
+        pooled = weighted_median(np.concatenate([e[inf[:, j], j] ** 2 / m[inf[:, j]] for j in range(2)]),
+                                 np.concatenate([w[inf[:, j], j] for j in range(2)])) / CHI2_TO_MEDIAN
+        var_x, var_y = (pooled if v is None else v for v in var)
         var_r = weighted_median(e[:, 2] ** 2 / m, w[:, 2]) / CHI2_TO_MEDIAN
-        self._noise = OdometryNoise(max(var_t, MIN_VAR_T), max(var_r, MIN_VAR_R), bias, self._rows)
+        self._noise = OdometryNoise(max(var_x, MIN_VAR_T), max(var_y, MIN_VAR_T), max(var_r, MIN_VAR_R), bias,
+                                    self._rows)
         return self._noise
 
     def witnesses(self, c: int, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -176,7 +190,7 @@ class LoopGate:
             assert o is not None
             m = motion_units(o)
             incs.append(se2_compose(o, noise.bias * m))  # the systematic part taken out
-            covs.append(np.diag([noise.var_t * m, noise.var_t * m, noise.var_r * m]))
+            covs.append(np.diag([noise.var_x * m, noise.var_y * m, noise.var_r * m]))
         zo, oc = compound(incs, covs)
         d = zo - zs
         d[2] = math.remainder(d[2], 2.0 * math.pi)

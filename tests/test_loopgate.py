@@ -106,7 +106,40 @@ def test_corridor_drift_of_the_matches_is_not_learned_as_odometry_error() -> Non
     noise = gate.noise()
     assert noise is not None
     assert abs(noise.bias[0]) < 0.01, noise.bias  # per metre; the slip alone is 0.1
-    assert math.sqrt(noise.var_t) < 0.02, noise.var_t
+    assert math.sqrt(noise.var_x) < 0.02 and math.sqrt(noise.var_y) < 0.02, noise
 
     plain = np.median([(o - z)[0] / 0.2 for z, o in zip(gate.z[1:], gate.odo[1:], strict=True)])
     assert plain > 0.05, "without the weights the slip would read as wheels 10 % short"
+
+
+def _corridor_walk(resolved_every: int) -> LoopGate:
+    """200 steps of 0.2 m down a corridor: the odometry's along-track noise 2 cm a step (slipping wheels), its
+    lateral noise 1 mm; the match resolves the lateral position on every step (2 mm) and the along-track one only
+    on every ``resolved_every``-th (an end wall in range; 0: never), its variance 1 m² elsewhere."""
+    rng = np.random.default_rng(5)
+    gate = LoopGate(16.27)
+    for i in range(200):
+        z = np.array([0.2, 0.0, 0.0])
+        along = resolved_every > 0 and i % resolved_every == 0
+        zs = z + rng.normal(0.0, [0.002, 0.002, 0.001])
+        gate.add(zs, np.diag([0.002**2 if along else 1.0, 0.002**2, 0.001**2]),
+                 z + rng.normal(0.0, [0.02, 0.001, 0.0005]))
+    return gate
+
+
+def test_along_track_and_lateral_odometry_noise_are_learned_apart() -> None:
+    """Along a corridor the match resolves the lateral position always and the along-track one seldom: each axis
+    learns from the matches that resolve it, so the along-track noise is not the lateral one's (pooled, the many
+    lateral residuals would set both, and the fusion would trust slipping wheels along the corridor)."""
+    noise = _corridor_walk(6).noise()
+    assert noise is not None
+    assert 0.014 < math.sqrt(noise.var_x * 0.2) < 0.028, noise  # 2 cm a step
+    assert math.sqrt(noise.var_y * 0.2) < 0.004, noise  # 1 mm a step, with the match's 2 mm
+    along = noise.along(np.array([1.0, 0.0]))
+    assert along == noise.var_x and noise.along(np.array([0.0, 1.0])) == noise.var_y
+    assert math.isclose(noise.along(np.array([math.sqrt(0.5), math.sqrt(0.5)])), 0.5 * (noise.var_x + noise.var_y))
+
+
+def test_an_axis_no_match_resolves_is_taken_as_noisy_as_the_other() -> None:
+    noise = _corridor_walk(0).noise()
+    assert noise is not None and noise.var_x == noise.var_y
