@@ -58,9 +58,14 @@ def surface_normals(points: NDArray[np.float64]
                         MIN_NEIGHBOURS, MAX_THICKNESS)
 
 
-def degeneracy(points: NDArray[np.float64]) -> Degeneracy:
-    """The scan's translational information and its weakest direction (points in beam order, any frame)."""
-    nrm, spread, _ = surface_normals(points)
+def degeneracy(points: NDArray[np.float64], counted: NDArray[np.bool_] | None = None) -> Degeneracy:
+    """The scan's translational information and its weakest direction (points in beam order, any frame); with
+    ``counted``, only the normals of those points sum into it (the normals themselves still fitted over every
+    point): the points a match can use, e.g. those on surfaces its map already holds."""
+    nrm, spread, idx = surface_normals(points)
+    if counted is not None:
+        keep = counted[idx]
+        nrm, spread = nrm[keep], spread[keep]
     h = nrm.T @ nrm if nrm.shape[0] else np.zeros((2, 2))
     w, v = np.linalg.eigh(h)
     noise = float(median(spread)) if spread.size else 0.0

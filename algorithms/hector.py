@@ -23,7 +23,8 @@ match whose heading leaves the odometry's validation gate is refused whole (Bar-
 Known bias of the method, kept: the objective's optimum is pulled a fraction of a cell towards the
 unknown side of the walls (free cells read 0.4 in front of a wall, unknown ones 0.5 behind it),
 weighted by how many points each wall gets. ``line_search`` adds a backtracking step to the
-paper's solver (see :func:`~smokenav.algorithms.kernels.gauss_newton_match`); it is off by default.
+paper's solver (see :func:`~smokenav.algorithms.kernels.gauss_newton_match`); by default (``auto``) only with
+odometry, where a match then never ends scoring worse on the map than the odometric pose it starts from.
 Each Gauss-Newton step moves at most one cell of its level: undamped, a near-singular step on the
 0.8 m level of a 5-level pyramid threw the pose 1.15 km on an ideal mrl-arena log.
 """
@@ -32,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -75,6 +76,11 @@ class HectorParams:
     weak_axis_fusion: bool = param(True, "with use_odometry: along the direction the scan's surfaces constrain "
                                    "least (a corridor's), take the variance-weighted mean of the match's and the "
                                    "odometry's position, the odometry's noise learned online from the matches")
+    mapped_information: bool = param(
+        True, "with the weak-axis fusion: a scan's information along its weak axis counts only the points that "
+        "land on a surface the map already holds (an occupied cell within the coarsest level's lookup at the "
+        "odometric pose); a wall just come into range, not yet mapped, gives the match nothing to hold on to "
+        "(not in hector_mapping)")
     turn_gate: float = param(
         0.0, "with the weak-axis fusion: a scan it fuses (one its surfaces leave weak along an axis) "
         "whose match turns further from the odometric heading than this chi^2 of the odometry's heading variance "
@@ -87,7 +93,9 @@ class HectorParams:
     # the translation of one step is limited to one cell of the level it is taken on
     iterations_coarse: int = param(3, "Gauss-Newton iterations on each coarser level", minimum=1)
     iterations_fine: int = param(5, "Gauss-Newton iterations on the finest level", minimum=1)
-    line_search: bool = param(False, "halve steps that do not lower the cost (not in the paper)")
+    line_search: Literal["auto", "on", "off"] = param(
+        "auto", "halve steps that do not lower the cost (not in the paper); auto: on with use_odometry, so that a "
+        "match never ends worse on the map than the odometric pose it starts from, off without (hector_mapping)")
     match_evidence: float = param(
         1.0, "with use_odometry: how much better than the odometry a match must keep proving: at map updates, "
         "how many standard errors a match gains in log-likelihood over the odometric pose on a map of the "
@@ -122,6 +130,7 @@ class HectorMapper:
         # weak-axis fusion: the odometry's noise, learned at each map update from the raw match against the odometry
         # since the last one; the weak axis of the last matched scan (base frame) and the match's variance along it
         self.fuse = params.use_odometry and params.weak_axis_fusion
+        self.backtrack = params.line_search == "on" or (params.line_search == "auto" and params.use_odometry)
         self.odometry_noise = LoopGate(0.0)
         self._noise: OdometryNoise | None = None
         self._analysed: tuple[Pose2D, Pose2D | None] | None = None
@@ -205,12 +214,19 @@ class HectorMapper:
         probs, origins, resolutions = self.maps.match_arrays()
         return Pose2D(*gauss_newton_pyramid(probs, origins, resolutions, pts, w, guess.x, guess.y, guess.theta,
                                             self.p.iterations_coarse, self.p.iterations_fine, self.p.max_angle_step,
-                                            self.p.line_search))
+                                            self.backtrack))
 
     def _fuse(self, predicted: Pose2D, matched: Pose2D, pts: np.ndarray) -> Pose2D:
         """The match, with its position along the scan's weak axis pulled to the odometric one by their variances
         (:func:`~smokenav.algorithms.degeneracy.fusion_weight`) where the odometry is the more precise there."""
-        d = degeneracy(pts)
+        counted = None
+        if self.p.mapped_information:
+            assert self.maps is not None
+            c, s = math.cos(predicted.theta), math.sin(predicted.theta)
+            xy = np.column_stack((predicted.x + c * pts[:, 0] - s * pts[:, 1],
+                                  predicted.y + s * pts[:, 0] + c * pts[:, 1]))
+            counted = self.maps.supported(xy)
+        d = degeneracy(pts, counted)
         var = weak_axis_variance(d, self.p.map_resolution)
         self._weak = (d.weak_axis, var)
         last = self.track.pose

@@ -229,6 +229,24 @@ class MapPyramid:
                             np.array([g.resolution for g in self.levels]))
         return self._arrays
 
+    def supported(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(N,) whether each map-frame point (N, 2) has an occupied cell (probability above 0.5) among the four
+        its bilinear lookup on the coarsest level reads: the points a match on the pyramid can be pulled by a
+        surface the map holds (the others lie where it has seen nothing, or only free space)."""
+        g = self.levels[-1]
+        fx = (xy[:, 0] - g.origin_x) / g.resolution - 0.5
+        fy = (xy[:, 1] - g.origin_y) / g.resolution - 0.5
+        i0 = np.floor(fx).astype(np.int64)
+        j0 = np.floor(fy).astype(np.int64)
+        rows, cols = g.prob.shape
+        out = np.zeros(xy.shape[0], dtype=np.bool_)
+        for dj in (0, 1):
+            for di in (0, 1):
+                j, i = j0 + dj, i0 + di
+                ok = (j >= 0) & (j < rows) & (i >= 0) & (i < cols)
+                out[ok] |= g.prob[j[ok], i[ok]] > 0.5
+        return out
+
     def integrate(self, sensor_xy: tuple[float, float], ends: NDArray[np.float64], hit: NDArray[np.bool_],
                   model: UpdateModel, weights: NDArray[np.float32] | None = None) -> None:
         if ends.shape[0] == 0:
