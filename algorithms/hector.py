@@ -15,16 +15,20 @@ mapped, and nothing in the objective pulls it forward again. The weak axis is re
 read at map updates only and kept for the scans between (0.4 m) let a scan that saw a door lend its
 information to the blind ones after it, and hector slid again (gen-corridor-0, ideal odometry: 6.3 m
 against 0.07 m, both with the odometry's prior noise). The noise is learned at map updates, from the
-raw match against the odometry since the last. With ``match_evidence`` gmapping's witness
-(:mod:`.pathwitness`) asks on gmapping's schedule whether a match can beat the odometry at all; where it
-cannot, hector takes the odometric pose without matching. With ``turn_gate`` (off by default) a fused scan's
-match whose heading leaves the odometry's validation gate is refused whole (Bar-Shalom & Fortmann 1988).
+raw match against the odometry since the last. Only the points on surfaces the map already holds count
+in that information (``mapped_information``): the normals Censi's estimate sums assume the reference has
+the surface, and a wall just come into range, not yet in the map, gives Gauss-Newton nothing to hold
+(in an open hall such a wall let the match slide 0.9 m along the one wall it did hold). With
+``match_evidence`` gmapping's witness (:mod:`.pathwitness`) asks on gmapping's schedule whether a match can
+beat the odometry at all; where it cannot, hector takes the odometric pose without matching. With
+``turn_gate`` (off by default) a fused scan's match whose heading leaves the odometry's validation gate is
+refused whole (Bar-Shalom & Fortmann 1988).
 
 Known bias of the method, kept: the objective's optimum is pulled a fraction of a cell towards the
 unknown side of the walls (free cells read 0.4 in front of a wall, unknown ones 0.5 behind it),
 weighted by how many points each wall gets. ``line_search`` adds a backtracking step to the
 paper's solver (see :func:`~smokenav.algorithms.kernels.gauss_newton_match`); by default (``auto``) only with
-odometry, where a match then never ends scoring worse on the map than the odometric pose it starts from.
+odometry, where every step of a match must then lower its level's cost from the odometric pose it starts at.
 Each Gauss-Newton step moves at most one cell of its level: undamped, a near-singular step on the
 0.8 m level of a 5-level pyramid threw the pose 1.15 km on an ideal mrl-arena log.
 """
@@ -95,7 +99,8 @@ class HectorParams:
     iterations_fine: int = param(5, "Gauss-Newton iterations on the finest level", minimum=1)
     line_search: Literal["auto", "on", "off"] = param(
         "auto", "halve steps that do not lower the cost (not in the paper); auto: on with use_odometry, so that a "
-        "match never ends worse on the map than the odometric pose it starts from, off without (hector_mapping)")
+        "match leaves the odometric pose it starts at only downhill on each level's map, off without "
+        "(hector_mapping)")
     match_evidence: float = param(
         1.0, "with use_odometry: how much better than the odometry a match must keep proving: at map updates, "
         "how many standard errors a match gains in log-likelihood over the odometric pose on a map of the "

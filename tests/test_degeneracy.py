@@ -155,3 +155,19 @@ def test_the_normals_kernel_matches_the_numpy_reference(seed) -> None:
     assert seed % 2 or got.shape[0] > 0, "the arcs' points have normals"
     np.testing.assert_allclose(got, want, atol=1e-12)
     np.testing.assert_allclose(spread, want_spread, atol=1e-12)
+
+
+def test_only_the_counted_points_give_information() -> None:
+    """A corridor with an end wall 3 m ahead: counted whole, the end wall fixes the axis along the corridor; with
+    the end wall's points left out of the count (a wall the map does not hold yet), the axis is open again, and
+    the normals of the points that are counted are the ones fitted over the whole scan."""
+    pts = _scan(CORRIDOR + [END_WALL], math.radians(240), 682, 5.6)
+    whole = degeneracy(pts)
+    assert whole.weak_points > 20
+    side = np.abs(pts[:, 1]) > 0.99  # the points on the side walls
+    counted = degeneracy(pts, side)
+    assert counted.weak_points < 0.05 * whole.weak_points and abs(counted.weak_axis[0]) > 0.99
+    assert math.isclose(counted.strong_points, degeneracy(pts[side]).strong_points, rel_tol=0.05)
+    every = degeneracy(pts, np.ones(pts.shape[0], dtype=bool))
+    assert (every.weak_points, every.strong_points, every.normals) == (whole.weak_points, whole.strong_points,
+                                                                      whole.normals)

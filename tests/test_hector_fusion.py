@@ -71,7 +71,8 @@ def _fusing_hector(**kw):
     from smokenav.algorithms.hector import HectorParams
     from smokenav.core.scan import ScanGeometry
 
-    params = HectorParams(use_odometry=True, **{"turn_gate": TURN_GATE_CHI2, **kw})
+    # no map here: every point of the synthetic scans counts (mapped_information off)
+    params = HectorParams(use_odometry=True, **{"turn_gate": TURN_GATE_CHI2, "mapped_information": False, **kw})
     return HectorMapper(params, SensorSetup(ScanGeometry(16, 0.0, 0.1, 0.1, 30.0)))
 
 
@@ -116,20 +117,26 @@ def test_a_degenerate_scans_match_that_turns_beyond_the_odometry_is_refused_unti
 
 
 def test_in_an_open_hall_a_match_on_a_few_points_of_one_wall_does_not_spin_hector() -> None:
-    """gen-hall-4 (a hall wider than the URG-04LX's 5.6 m, the tour, the catalogue's wheel noise): where the
-    scan holds a few points of one wall the match spins onto another and hector ends worse than dead reckoning;
-    with ``turn_gate`` on, those turns are refused and the matches that are taken correct the wheels (ATE 3.22 m
-    without, 0.048 m with 90 turns refused, dead reckoning 0.51 m)."""
+    """gen-hall-4 (a hall wider than the URG-04LX's 5.6 m, the tour, the catalogue's wheel noise). As
+    hector_mapping matches (plain Gauss-Newton, every point counted), a wall just come into range pulls the match
+    along the wall the robot follows, and a few points of one wall spin it onto another: hector ends worse than
+    dead reckoning (2.67 m against 0.51 m). At the defaults the weak axis's information counts only points on
+    surfaces the map holds (``mapped_information``) and each step must go downhill (``line_search`` auto), and the
+    matches correct the wheels (0.043 m); ``turn_gate`` on the plain form refuses the spins instead."""
     from smokenav.algorithms.degeneracy import TURN_GATE_CHI2
     from smokenav.algorithms.hector import HectorParams
 
     err, _ = trial_runner("gen-hall-4", "tour", ["odom-random"])
     odometry, _ = err(OdometryMapper, OdometryMapper.Params())
-    gated, info = err(HectorMapper, HectorParams(use_odometry=True, turn_gate=TURN_GATE_CHI2))
-    bare, info0 = err(HectorMapper, HectorParams(use_odometry=True))
+    plain = dict(use_odometry=True, mapped_information=False, line_search="off")
+    bare, info0 = err(HectorMapper, HectorParams(**plain))
     assert "refused_turns" not in info0, "off by default"
+    assert bare > odometry, "matched as hector_mapping does, hector must end worse than the odometry here, or the " \
+        "test shows nothing"
+    default, _ = err(HectorMapper, HectorParams(use_odometry=True))
+    assert default < 0.25 * odometry, (default, odometry, bare)
+    gated, info = err(HectorMapper, HectorParams(**plain, turn_gate=TURN_GATE_CHI2))
     assert info["refused_turns"] > 0
-    assert bare > odometry, "without the gate hector must end worse than the odometry here, or the test shows nothing"
     assert gated < 0.25 * odometry, (gated, odometry, bare)
 
 

@@ -306,3 +306,19 @@ def test_one_gauss_newton_step_solves_the_normal_equations(seed, weighted) -> No
     expected = pose + step
     expected[2] = math.atan2(math.sin(expected[2]), math.cos(expected[2]))
     assert np.allclose(xi, expected, rtol=1e-7, atol=1e-9)
+
+
+def test_a_point_is_supported_only_near_a_surface_the_map_holds() -> None:
+    """:meth:`MapPyramid.supported`: a scan's own points are supported where its walls were drawn; points a few
+    cells beyond them, in front of them in the cleared space, or where no beam went are not."""
+    true = Pose2D(2.013, 1.537, 0.3)
+    pts = room_scan(true)
+    maps = MapPyramid(0.05, 3, (2.0, 1.5), size_m=12.0)
+    ends = true.transform_points(pts)
+    maps.integrate((true.x, true.y), ends, np.ones(len(ends), bool), UpdateModel())
+    assert maps.supported(ends).all()
+    sensor = np.array([true.x, true.y])
+    toward = sensor + 0.5 * (ends - sensor)  # halfway along each beam: free space
+    beyond = sensor + (ends - sensor) * (1.0 + 1.0 / np.linalg.norm(ends - sensor, axis=1))[:, None]  # 1 m behind
+    assert not maps.supported(toward).any() and not maps.supported(beyond).any()
+    assert not maps.supported(np.array([[500.0, -500.0]])).any(), "off the grid"
