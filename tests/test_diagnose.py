@@ -384,7 +384,9 @@ def test_without_ground_truth_an_effected_twin_is_scored_against_the_mappers_pat
     against its true path has perfect odometry, and would leave the noise karto's path takes from the ranges to an
     odometry effect. Scored as the log was (``_as_the_log``), it shows the log's figure. karto matches every node
     here (``match_evidence`` 0, open_karto's): by default, on these perfect wheels its witness finds that no match
-    beats the odometry and its path is the odometry's, so its path takes no range noise to restate."""
+    beats the odometry and its path is the odometry's, so its path takes no range noise to restate. The drive is
+    80 s (28 samples of the statistic): at 40 s (13) the restated/real ratio ranged 0.60-2.53 over two seeds and
+    two versions of karto's odometry-noise learner, the factor-2 window deciding by chance; at 80 s, 0.69-0.87."""
     from smokenav.algorithms.params import base_params
     from smokenav.algorithms.plugins import default_registry
     from smokenav.algorithms.runner import RunResult, Stage, run_mapper
@@ -401,7 +403,7 @@ def test_without_ground_truth_an_effected_twin_is_scored_against_the_mappers_pat
     monkeypatch.setattr(diagnosis, "run", run)
 
     spec = "range-noise:sigma0=0.03,sigma1=0.0"
-    sim = simulate_trial("mrl-arena", None, [spec], drive_params=DriveParams(max_duration_s=40.0),
+    sim = simulate_trial("mrl-arena", None, [spec], drive_params=DriveParams(max_duration_s=80.0),
                          sensors=RobotSensors(sonar=None), seed=4)
     log = to_log(sim)
     est = run(log, "karto", 0)
