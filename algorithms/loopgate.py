@@ -167,11 +167,14 @@ class LoopGate:
         e = r - bias[None, :] * m[:, None]
         # each position component from the matches that resolve it; one that too few resolve (a corridor's
         # length, never seen end to end) is taken as noisy as the other
-        var = [weighted_median(e[inf[:, j], j] ** 2 / m[inf[:, j]], w[inf[:, j], j]) / CHI2_TO_MEDIAN
-               if inf[:, j].sum() >= MIN_SAMPLES else None for j in range(2)]
-        pooled = weighted_median(np.concatenate([e[inf[:, j], j] ** 2 / m[inf[:, j]] for j in range(2)]),
-                                 np.concatenate([w[inf[:, j], j] for j in range(2)])) / CHI2_TO_MEDIAN
-        var_x, var_y = (pooled if v is None else v for v in var)
+        own: list[float | None] = [
+            weighted_median(e[inf[:, j], j] ** 2 / m[inf[:, j]], w[inf[:, j], j]) / CHI2_TO_MEDIAN
+            if inf[:, j].sum() >= MIN_SAMPLES else None for j in range(2)]
+        pooled = 0.0
+        if None in own:
+            pooled = weighted_median(np.concatenate([e[inf[:, j], j] ** 2 / m[inf[:, j]] for j in range(2)]),
+                                     np.concatenate([w[inf[:, j], j] for j in range(2)])) / CHI2_TO_MEDIAN
+        var_x, var_y = (pooled if v is None else v for v in own)
         var_r = weighted_median(e[:, 2] ** 2 / m, w[:, 2]) / CHI2_TO_MEDIAN
         self._noise = OdometryNoise(max(var_x, MIN_VAR_T), max(var_y, MIN_VAR_T), max(var_r, MIN_VAR_R), bias,
                                     self._rows)
