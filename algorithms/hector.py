@@ -227,10 +227,7 @@ class HectorMapper:
         counted = None
         if self.p.mapped_information:
             assert self.maps is not None
-            c, s = math.cos(predicted.theta), math.sin(predicted.theta)
-            xy = np.column_stack((predicted.x + c * pts[:, 0] - s * pts[:, 1],
-                                  predicted.y + s * pts[:, 0] + c * pts[:, 1]))
-            counted = self.maps.supported(xy)
+            counted = self.maps.supported(predicted.transform_points(pts))
         d = degeneracy(pts, counted)
         var = weak_axis_variance(d, self.p.map_resolution)
         self._weak = (d.weak_axis, var)
