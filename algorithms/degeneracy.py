@@ -29,6 +29,7 @@ NEIGHBOUR_RADIUS = 0.2  # m: the neighbourhood, wide against range noise; farthe
 SPACINGS = 5.0  # or this many beam spacings at the point's range, if wider
 MIN_NEIGHBOURS = 5  # the point and at least four neighbours
 MAX_THICKNESS = 0.2  # a line-like neighbourhood: minor/major spread ratio (σ) at most this
+MIN_INFORMATION = 1e-9  # of the largest: a smaller eigenvalue of Σ nnᵀ is no information (a corridor's length)
 # the fusion of a match with the odometry along the weak axis (karto, lago, gmapping)
 PRIOR_VAR_T = 0.05**2  # m^2 per unit of motion: the odometry's noise before it is learned (poor wheels: 5 %)
 MATCH_WEIGHT_KEPT = 0.5  # along the weak axis, a match at least as precise as the odometry is kept as it is
@@ -47,6 +48,7 @@ class Degeneracy:
     strong_points: float  # across it (the largest)
     normals: int  # points with a normal
     noise: float  # m: median spread of the points across their fitted lines, the range noise seen (0: none)
+    heading_points: float = 0.0  # m^2: information on the heading with the position free (see degeneracy)
 
 
 def surface_normals(points: NDArray[np.float64]
@@ -59,17 +61,28 @@ def surface_normals(points: NDArray[np.float64]
 
 
 def degeneracy(points: NDArray[np.float64], counted: NDArray[np.bool_] | None = None) -> Degeneracy:
-    """The scan's translational information and its weakest direction (points in beam order, any frame); with
-    ``counted``, only the normals of those points sum into it (the normals themselves still fitted over every
-    point): the points a match can use, e.g. those on surfaces its map already holds."""
+    """The scan's translational information and its weakest direction (points in beam order, the frame of the
+    pose a match estimates); with ``counted``, only the normals of those points sum into it (the normals
+    themselves still fitted over every point): the points a match can use, e.g. those on surfaces its map
+    already holds. ``heading_points`` is the heading's information once the position is left free, the Schur
+    complement H_θθ − H_θt H_tt⁺ H_tθ of :func:`match_information`'s Σ JᵢᵀJᵢ (Censi 2007): a short wall seen by
+    a few points fixes the heading only as well as their lever arm along it allows."""
     nrm, spread, idx = surface_normals(points)
     if counted is not None:
         keep = counted[idx]
-        nrm, spread = nrm[keep], spread[keep]
+        nrm, spread, idx = nrm[keep], spread[keep], idx[keep]
     h = nrm.T @ nrm if nrm.shape[0] else np.zeros((2, 2))
     w, v = np.linalg.eigh(h)
     noise = float(median(spread)) if spread.size else 0.0
-    return Degeneracy(v[:, 0].copy(), float(max(w[0], 0.0)), float(w[1]), int(nrm.shape[0]), noise)
+    heading = 0.0
+    if nrm.shape[0]:
+        p = points[idx]
+        lever = p[:, 0] * nrm[:, 1] - p[:, 1] * nrm[:, 0]  # p × n: how far a turn moves the point along n
+        h_tr = nrm.T @ lever
+        inv = sum((np.outer(v[:, i], v[:, i]) / w[i] for i in range(2) if w[i] > MIN_INFORMATION * max(w[1], 1.0)),
+                  np.zeros((2, 2)))
+        heading = max(float(lever @ lever - h_tr @ inv @ h_tr), 0.0)
+    return Degeneracy(v[:, 0].copy(), float(max(w[0], 0.0)), float(w[1]), int(nrm.shape[0]), noise, heading)
 
 
 def match_information(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
@@ -89,6 +102,13 @@ def weak_axis_variance(d: Degeneracy, floor: float) -> float:
     matcher resolves) over the information there, ``weak_points`` head-on points (Censi 2007, to first order)."""
     sigma = max(d.noise, floor)
     return sigma * sigma / max(d.weak_points, 1e-12)
+
+
+def heading_variance(d: Degeneracy, floor: float) -> float:
+    """Variance (rad²) of a match's heading from the scan's surfaces: the point noise (at least ``floor``) over
+    ``heading_points`` (Censi 2007, to first order)."""
+    sigma = max(d.noise, floor)
+    return sigma * sigma / max(d.heading_points, 1e-12)
 
 
 def cell_variance(resolution: float) -> float:

@@ -48,8 +48,8 @@ from smokenav.core.log import Frame
 from . import kernels
 from .api import MapperOutput, SensorSetup
 from .beams import BeamProjector, Beams
-from .degeneracy import (MATCH_VAR_R, PRIOR_VAR_R, PRIOR_VAR_T, along_axis, cell_variance, degeneracy,
-                         fusion_weight, turn_refused, weak_axis_variance)
+from .degeneracy import (Degeneracy, MATCH_VAR_R, PRIOR_VAR_R, PRIOR_VAR_T, along_axis, cell_variance, degeneracy,
+                         fusion_weight, heading_variance, turn_refused, weak_axis_variance)
 from .kernels import MapPyramid, UpdateModel, gauss_newton_pyramid
 from .evidence import EvidenceRule
 from .loopgate import LoopGate, OdometryNoise, motion_units
@@ -85,6 +85,12 @@ class HectorParams:
         "land on a surface the map already holds (an occupied cell within the coarsest level's lookup at the "
         "odometric pose); a wall just come into range, not yet mapped, gives the match nothing to hold on to "
         "(not in hector_mapping)")
+    heading_fusion: bool = param(
+        True, "with the weak-axis fusion: the heading filtered as a Kalman filter has it: where the last scan's "
+        "heading variance plus the odometry's turn since is smaller than the match's heading variance from the "
+        "scan's surfaces (its heading information with the position left free, over the mapped points where "
+        "mapped_information), the heading is their variance-weighted mean; a few points of one short wall fix "
+        "the heading poorly (not in hector_mapping)")
     turn_gate: float = param(
         0.0, "with the weak-axis fusion: a scan it fuses (one its surfaces leave weak along an axis) "
         "whose match turns further from the odometric heading than this chi^2 of the odometry's heading variance "
@@ -141,6 +147,8 @@ class HectorMapper:
         self._analysed: tuple[Pose2D, Pose2D | None] | None = None
         self._weak: tuple[np.ndarray, float] | None = None
         self.degenerate_scans = 0
+        self.fused_headings = 0
+        self._heading_var = 0.0  # rad^2: the last fused scan's heading variance (heading_fusion)
         # the turn gate: the odometry's heading variance since the last match whose heading was taken
         self._turn_var = 0.0
         self.refused_turns = 0
@@ -236,13 +244,16 @@ class HectorMapper:
         units = motion_units(inc.as_array())
         noise = self._noise
         w = fusion_weight(var, (noise.along(d.weak_axis) if noise is not None else PRIOR_VAR_T) * units)
+        if noise is not None:  # the systematic part taken out
+            inc = inc.compose(Pose2D.from_array(noise.bias * units))
+        target = last.compose(inc)
+        if self.p.heading_fusion:
+            var_r = noise.var_r if noise is not None else PRIOR_VAR_R
+            matched = self._fuse_heading(matched, target, d, var_r * units)
         if w is None:
             self._turn_var = 0.0
             return matched
         self.degenerate_scans += 1
-        if noise is not None:  # the systematic part taken out
-            inc = inc.compose(Pose2D.from_array(noise.bias * units))
-        target = last.compose(inc)
         if self.p.turn_gate > 0.0:
             self._turn_var += (noise.var_r if noise is not None else PRIOR_VAR_R) * units
             if turn_refused(wrap_angle(matched.theta - target.theta), self._turn_var, self.p.turn_gate):
@@ -250,6 +261,22 @@ class HectorMapper:
                 return target
             self._turn_var = 0.0
         return Pose2D.from_array(along_axis(matched.as_array(), target.as_array(), d.weak_axis, w))
+
+    def _fuse_heading(self, matched: Pose2D, target: Pose2D, d: Degeneracy, var_odometry: float) -> Pose2D:
+        """The heading as a Kalman filter on it has it (Bar-Shalom & Fortmann 1988): the last scan's variance plus
+        the odometry's turn since (``var_odometry``, rad²) is the prediction's, ``target``'s; the match's is its
+        heading variance from the scan's surfaces. Where the prediction is the more precise, the heading is their
+        variance-weighted mean, and its variance the mean's; where the match is, it is the match's, and so its
+        variance. The position stays the match's."""
+        var_m = heading_variance(d, self.p.map_resolution)
+        prior = self._heading_var + var_odometry
+        w = fusion_weight(var_m, prior)
+        if w is None:
+            self._heading_var = var_m
+            return matched
+        self._heading_var = w * var_m
+        self.fused_headings += 1
+        return Pose2D(matched.x, matched.y, wrap_angle(target.theta + w * wrap_angle(matched.theta - target.theta)))
 
     def _learn(self, est: Pose2D, matched: Pose2D | None, odometry: Pose2D | None) -> None:
         """At each map update, the raw match against the odometry since the last update teaches the odometry's
@@ -282,6 +309,8 @@ class HectorMapper:
         if self.maps is None:
             raise MapperError(f"hector: no scan had {self.p.min_points} or more usable points; no map was started")
         info: dict[str, Any] = {"map_updates": self.map_updates, "degenerate_scans": self.degenerate_scans}
+        if self.fuse and self.p.heading_fusion:
+            info["fused_headings"] = self.fused_headings
         if self.fuse and self.p.turn_gate > 0.0:
             info["refused_turns"] = self.refused_turns
         if self.witness is not None:  # the matches' evidence over the odometry at the end

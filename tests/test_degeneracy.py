@@ -171,3 +171,39 @@ def test_only_the_counted_points_give_information() -> None:
     every = degeneracy(pts, np.ones(pts.shape[0], dtype=bool))
     assert (every.weak_points, every.strong_points, every.normals) == (whole.weak_points, whole.strong_points,
                                                                       whole.normals)
+
+
+def test_a_short_wall_fixes_the_heading_only_by_its_points_spread_along_it() -> None:
+    """One wall 2 m ahead seen by 16 points over 1 m of it, off to the side (1 to 2 m along): a turn about the
+    robot moves the points across the wall, but as much of that as a shift across the wall explains is no
+    heading information. What is left is Σ (s − s̄)² over the points with a normal, s their position along the
+    wall (Censi 2007's information with the position free); without the shift taken out it would be Σ s²."""
+    from smokenav.algorithms.degeneracy import surface_normals
+
+    pts = np.column_stack([np.linspace(1.0, 2.0, 16), np.full(16, 2.0)])
+    d = degeneracy(pts)
+    s = pts[surface_normals(pts)[2], 0]
+    assert s.shape[0] >= 10
+    spread = float(((s - s.mean()) ** 2).sum())
+    assert d.heading_points == pytest.approx(spread, rel=1e-6)
+    assert float((s ** 2).sum()) > 10 * spread
+    near = degeneracy(np.column_stack([np.linspace(1.0, 1.2, 16), np.full(16, 2.0)]))
+    assert near.heading_points < 0.05 * d.heading_points, "a shorter stretch of wall, less heading"
+
+
+def test_a_round_room_fixes_position_and_not_the_heading() -> None:
+    """Seen from its centre, a round wall's normals all point at the robot: every point fixes position, no turn
+    moves one across its surface."""
+    a = np.linspace(-math.pi, math.pi, 720, endpoint=False)
+    d = degeneracy(3.0 * np.column_stack([np.cos(a), np.sin(a)]))
+    assert d.weak_points > 300 and d.heading_points < 1e-3 * d.weak_points, d
+    room = degeneracy(_scan(ROOM, math.radians(270), 1081, 30.0, 0.01))
+    assert room.heading_points > 100.0, room
+
+
+def test_only_the_counted_points_fix_the_heading() -> None:
+    pts = _scan(ROOM, math.radians(270), 1081, 30.0, 0.01)
+    whole = degeneracy(pts)
+    half = degeneracy(pts, pts[:, 1] > 0.0)
+    assert 0.0 < half.heading_points < 0.9 * whole.heading_points
+    assert degeneracy(pts, np.zeros(pts.shape[0], dtype=bool)).heading_points == 0.0

@@ -3,7 +3,10 @@ perfect wheels, the odometry itself (match_evidence)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 from corridor import corridor_runner, trial_runner
 from smokenav.algorithms.hector import HectorMapper
 from smokenav.algorithms.odometry import OdometryMapper
@@ -71,8 +74,9 @@ def _fusing_hector(**kw):
     from smokenav.algorithms.hector import HectorParams
     from smokenav.core.scan import ScanGeometry
 
-    # no map here: every point of the synthetic scans counts (mapped_information off)
-    params = HectorParams(use_odometry=True, **{"turn_gate": TURN_GATE_CHI2, "mapped_information": False, **kw})
+    # no map here: every point of the synthetic scans counts (mapped_information off); the turn gate alone
+    params = HectorParams(use_odometry=True, **{"turn_gate": TURN_GATE_CHI2, "mapped_information": False,
+                                                "heading_fusion": False, **kw})
     return HectorMapper(params, SensorSetup(ScanGeometry(16, 0.0, 0.1, 0.1, 30.0)))
 
 
@@ -114,6 +118,36 @@ def test_a_degenerate_scans_match_that_turns_beyond_the_odometry_is_refused_unti
     assert m._fuse(predicted, Pose2D(0.05, 0.0, 0.3), _CORNER).theta == 0.3 and m.degenerate_scans == needed - 1, \
         "a precise match is not gated"
     assert m._fuse(predicted, Pose2D(0.05, 0.0, turn), _WALL).theta == 0.0, "and it closed the sum"
+
+
+def test_a_scans_heading_is_fused_with_the_odometrys_as_a_kalman_filter_has_it() -> None:
+    """``heading_fusion``. One short wall's 16 points fix the heading poorly (its variance R from the scan's
+    surfaces), the odometry's 5 cm step adds Q to the last heading's variance. The first scan's match weighs
+    Q / (Q + R); over a run of such scans the variance settles where the Riccati recursion does,
+    P⁻ = (Q + √(Q² + 4QR)) / 2, and the match then weighs P⁻ / (P⁻ + R), several times a fixed gain's. A scan
+    that fixes the heading better than the prediction is taken whole, and its variance is then its own."""
+    from smokenav.algorithms.degeneracy import PRIOR_VAR_R, degeneracy, heading_variance
+    from smokenav.algorithms.loopgate import motion_units
+    from smokenav.core.geometry import Pose2D
+
+    predicted = Pose2D(0.05, 0.0, 0.0)
+    from smokenav.algorithms.hector import HectorParams
+
+    assert HectorParams().heading_fusion, "on by default"
+    m = _fusing_hector(turn_gate=0.0, heading_fusion=True)
+    r = heading_variance(degeneracy(_WALL), m.p.map_resolution)
+    q = PRIOR_VAR_R * motion_units(predicted.as_array())
+    weights = [m._fuse(predicted, Pose2D(0.05, 0.0, 0.1), _WALL).theta / 0.1 for _ in range(60)]
+    assert weights[0] == pytest.approx(q / (q + r), rel=1e-9)
+    p = 0.5 * (q + math.sqrt(q * q + 4.0 * q * r))
+    assert weights[-1] == pytest.approx(p / (p + r), rel=1e-6)
+    assert weights[-1] > 3.0 * weights[0] and all(b >= a for a, b in zip(weights, weights[1:], strict=False))
+    assert m.fused_headings == 60
+    assert m._fuse(predicted, Pose2D(0.05, 0.0, 0.3), _CORNER).theta == 0.3, "a precise match's heading, whole"
+    assert m._heading_var == pytest.approx(heading_variance(degeneracy(_CORNER), m.p.map_resolution))
+    assert m.fused_headings == 60
+    off = _fusing_hector(turn_gate=0.0)
+    assert off._fuse(predicted, Pose2D(0.05, 0.0, 0.1), _WALL).theta == 0.1
 
 
 def test_in_an_open_hall_a_match_on_a_few_points_of_one_wall_does_not_spin_hector() -> None:
