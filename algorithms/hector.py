@@ -21,6 +21,11 @@ the surface, and a wall just come into range, not yet in the map, gives Gauss-Ne
 (in an open hall such a wall let the match slide 0.9 m along the one wall it did hold). With
 ``match_evidence`` gmapping's witness (:mod:`.pathwitness`) asks on gmapping's schedule whether a match can
 beat the odometry at all; where it cannot, hector takes the odometric pose without matching. With
+``heading_fusion`` the heading is filtered as a Kalman filter has it (Bar-Shalom & Fortmann 1988): the
+prediction's variance is the last heading's plus the odometry's turn since, the match's is the scan's heading
+information with the position left free (Censi 2007, :func:`~smokenav.algorithms.degeneracy.degeneracy`'s
+``heading_points``, mapped points only), so 16 points of one short wall seen across an open hall no longer
+spin the heading by 15 degrees. With
 ``turn_gate`` (off by default) a fused scan's match whose heading leaves the odometry's validation gate is
 refused whole (Bar-Shalom & Fortmann 1988).
 

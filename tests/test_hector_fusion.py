@@ -156,13 +156,14 @@ def test_in_an_open_hall_a_match_on_a_few_points_of_one_wall_does_not_spin_hecto
     along the wall the robot follows, and a few points of one wall spin it onto another: hector ends worse than
     dead reckoning (2.67 m against 0.51 m). At the defaults the weak axis's information counts only points on
     surfaces the map holds (``mapped_information``) and each step must go downhill (``line_search`` auto), and the
-    matches correct the wheels (0.043 m); ``turn_gate`` on the plain form refuses the spins instead."""
+    matches correct the wheels (0.042 m); ``turn_gate`` on the plain form refuses the spins instead (the heading
+    filter, ``heading_fusion``, alone on the plain form leaves 1.86 m: it does not stop the slide)."""
     from smokenav.algorithms.degeneracy import TURN_GATE_CHI2
     from smokenav.algorithms.hector import HectorParams
 
     err, _ = trial_runner("gen-hall-4", "tour", ["odom-random"])
     odometry, _ = err(OdometryMapper, OdometryMapper.Params())
-    plain = dict(use_odometry=True, mapped_information=False, line_search="off")
+    plain = dict(use_odometry=True, mapped_information=False, line_search="off", heading_fusion=False)
     bare, info0 = err(HectorMapper, HectorParams(**plain))
     assert "refused_turns" not in info0, "off by default"
     assert bare > odometry, "matched as hector_mapping does, hector must end worse than the odometry here, or the " \
