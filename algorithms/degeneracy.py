@@ -60,13 +60,14 @@ def surface_normals(points: NDArray[np.float64]
                         MIN_NEIGHBOURS, MAX_THICKNESS)
 
 
-def degeneracy(points: NDArray[np.float64], counted: NDArray[np.bool_] | None = None) -> Degeneracy:
-    """The scan's translational information and its weakest direction (points in beam order, the frame of the
-    pose a match estimates); with ``counted``, only the normals of those points sum into it (the normals
-    themselves still fitted over every point): the points a match can use, e.g. those on surfaces its map
-    already holds. ``heading_points`` is the heading's information once the position is left free, the Schur
-    complement H_θθ − H_θt H_tt⁺ H_tθ of :func:`match_information`'s Σ JᵢᵀJᵢ (Censi 2007): a short wall seen by
-    a few points fixes the heading only as well as their lever arm along it allows."""
+def degeneracy(points: NDArray[np.float64], counted: NDArray[np.bool_] | None = None, heading: bool = False
+               ) -> Degeneracy:
+    """The scan's translational information and its weakest direction (points in beam order, the frame of the pose a
+    match estimates); with ``counted``, only the normals of those points sum into it (the normals themselves still
+    fitted over every point): the points a match can use, e.g. those on surfaces its map already holds. With
+    ``heading``, ``heading_points`` is the heading's information once the position is left free (0 without), the
+    Schur complement H_θθ − H_θt H_tt⁺ H_tθ of :func:`match_information`'s Σ JᵢᵀJᵢ (Censi 2007): a short wall seen
+    by a few points fixes the heading only as well as their lever arm along it allows."""
     nrm, spread, idx = surface_normals(points)
     if counted is not None:
         keep = counted[idx]
@@ -74,15 +75,15 @@ def degeneracy(points: NDArray[np.float64], counted: NDArray[np.bool_] | None = 
     h = nrm.T @ nrm if nrm.shape[0] else np.zeros((2, 2))
     w, v = np.linalg.eigh(h)
     noise = float(median(spread)) if spread.size else 0.0
-    heading = 0.0
-    if nrm.shape[0]:
+    information = 0.0
+    if heading and nrm.shape[0]:
         p = points[idx]
         lever = p[:, 0] * nrm[:, 1] - p[:, 1] * nrm[:, 0]  # p × n: how far a turn moves the point along n
         h_tr = nrm.T @ lever
         inv = sum((np.outer(v[:, i], v[:, i]) / w[i] for i in range(2) if w[i] > MIN_INFORMATION * max(w[1], 1.0)),
                   np.zeros((2, 2)))
-        heading = max(float(lever @ lever - h_tr @ inv @ h_tr), 0.0)
-    return Degeneracy(v[:, 0].copy(), float(max(w[0], 0.0)), float(w[1]), int(nrm.shape[0]), noise, heading)
+        information = max(float(lever @ lever - h_tr @ inv @ h_tr), 0.0)
+    return Degeneracy(v[:, 0].copy(), float(max(w[0], 0.0)), float(w[1]), int(nrm.shape[0]), noise, information)
 
 
 def match_information(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:

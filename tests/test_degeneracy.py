@@ -181,13 +181,13 @@ def test_a_short_wall_fixes_the_heading_only_by_its_points_spread_along_it() -> 
     from smokenav.algorithms.degeneracy import surface_normals
 
     pts = np.column_stack([np.linspace(1.0, 2.0, 16), np.full(16, 2.0)])
-    d = degeneracy(pts)
+    d = degeneracy(pts, heading=True)
     s = pts[surface_normals(pts)[2], 0]
     assert s.shape[0] >= 10
     spread = float(((s - s.mean()) ** 2).sum())
     assert d.heading_points == pytest.approx(spread, rel=1e-6)
     assert float((s ** 2).sum()) > 10 * spread
-    near = degeneracy(np.column_stack([np.linspace(1.0, 1.2, 16), np.full(16, 2.0)]))
+    near = degeneracy(np.column_stack([np.linspace(1.0, 1.2, 16), np.full(16, 2.0)]), heading=True)
     assert near.heading_points < 0.05 * d.heading_points, "a shorter stretch of wall, less heading"
 
 
@@ -195,15 +195,16 @@ def test_a_round_room_fixes_position_and_not_the_heading() -> None:
     """Seen from its centre, a round wall's normals all point at the robot: every point fixes position, no turn
     moves one across its surface."""
     a = np.linspace(-math.pi, math.pi, 720, endpoint=False)
-    d = degeneracy(3.0 * np.column_stack([np.cos(a), np.sin(a)]))
+    d = degeneracy(3.0 * np.column_stack([np.cos(a), np.sin(a)]), heading=True)
     assert d.weak_points > 300 and d.heading_points < 1e-3 * d.weak_points, d
-    room = degeneracy(_scan(ROOM, math.radians(270), 1081, 30.0, 0.01))
+    room = degeneracy(_scan(ROOM, math.radians(270), 1081, 30.0, 0.01), heading=True)
     assert room.heading_points > 100.0, room
 
 
 def test_only_the_counted_points_fix_the_heading() -> None:
     pts = _scan(ROOM, math.radians(270), 1081, 30.0, 0.01)
-    whole = degeneracy(pts)
-    half = degeneracy(pts, pts[:, 1] > 0.0)
+    whole = degeneracy(pts, heading=True)
+    half = degeneracy(pts, pts[:, 1] > 0.0, heading=True)
     assert 0.0 < half.heading_points < 0.9 * whole.heading_points
-    assert degeneracy(pts, np.zeros(pts.shape[0], dtype=bool)).heading_points == 0.0
+    assert degeneracy(pts, np.zeros(pts.shape[0], dtype=bool), heading=True).heading_points == 0.0
+    assert degeneracy(pts).heading_points == 0.0, "computed only when asked for"

@@ -135,7 +135,7 @@ def test_a_scans_heading_is_fused_with_the_odometrys_as_a_kalman_filter_has_it()
 
     assert HectorParams().heading_fusion, "on by default"
     m = _fusing_hector(turn_gate=0.0, heading_fusion=True)
-    r = heading_variance(degeneracy(_WALL), m.p.map_resolution)
+    r = heading_variance(degeneracy(_WALL, heading=True), m.p.map_resolution)
     q = PRIOR_VAR_R * motion_units(predicted.as_array())
     weights = [m._fuse(predicted, Pose2D(0.05, 0.0, 0.1), _WALL).theta / 0.1 for _ in range(60)]
     assert weights[0] == pytest.approx(q / (q + r), rel=1e-9)
@@ -144,7 +144,7 @@ def test_a_scans_heading_is_fused_with_the_odometrys_as_a_kalman_filter_has_it()
     assert weights[-1] > 3.0 * weights[0] and all(b >= a for a, b in zip(weights, weights[1:], strict=False))
     assert m.fused_headings == 60
     assert m._fuse(predicted, Pose2D(0.05, 0.0, 0.3), _CORNER).theta == 0.3, "a precise match's heading, whole"
-    assert m._heading_var == pytest.approx(heading_variance(degeneracy(_CORNER), m.p.map_resolution))
+    assert m._heading_var == pytest.approx(heading_variance(degeneracy(_CORNER, heading=True), m.p.map_resolution))
     assert m.fused_headings == 60
     off = _fusing_hector(turn_gate=0.0)
     assert off._fuse(predicted, Pose2D(0.05, 0.0, 0.1), _WALL).theta == 0.1
