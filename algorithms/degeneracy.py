@@ -77,8 +77,7 @@ def degeneracy(points: NDArray[np.float64], counted: NDArray[np.bool_] | None = 
     noise = float(median(spread)) if spread.size else 0.0
     information = 0.0
     if heading and nrm.shape[0]:
-        p = points[idx]
-        lever = p[:, 0] * nrm[:, 1] - p[:, 1] * nrm[:, 0]  # p × n: how far a turn moves the point along n
+        lever = _turn_levers(points, nrm, idx)
         h_tr = nrm.T @ lever
         inv = sum((np.outer(v[:, i], v[:, i]) / w[i] for i in range(2) if w[i] > MIN_INFORMATION * max(w[1], 1.0)),
                   np.zeros((2, 2)))
@@ -93,9 +92,16 @@ def match_information(points: NDArray[np.float64]) -> tuple[NDArray[np.float64],
     nrm, spread, idx = surface_normals(points)
     if nrm.shape[0] == 0:
         return np.zeros((3, 3)), 0.0
-    p = points[idx]
-    j = np.column_stack((nrm, p[:, 0] * nrm[:, 1] - p[:, 1] * nrm[:, 0]))
+    j = np.column_stack((nrm, _turn_levers(points, nrm, idx)))
     return j.T @ j, float(median(spread))
+
+
+def _turn_levers(points: NDArray[np.float64], nrm: NDArray[np.float64], idx: NDArray[np.int64]
+                 ) -> NDArray[np.float64]:
+    """pᵢ × nᵢ for each normal and the point it belongs to: how far a turn about the origin moves the point
+    across its surface (the heading column of Censi's Jᵢ)."""
+    p = points[idx]
+    return p[:, 0] * nrm[:, 1] - p[:, 1] * nrm[:, 0]
 
 
 def weak_axis_variance(d: Degeneracy, floor: float) -> float:

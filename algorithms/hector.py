@@ -252,15 +252,15 @@ class HectorMapper:
         if noise is not None:  # the systematic part taken out
             inc = inc.compose(Pose2D.from_array(noise.bias * units))
         target = last.compose(inc)
+        var_turn = (noise.var_r if noise is not None else PRIOR_VAR_R) * units  # the odometry's turn since
         if self.p.heading_fusion:
-            var_r = noise.var_r if noise is not None else PRIOR_VAR_R
-            matched = self._fuse_heading(matched, target, d, var_r * units)
+            matched = self._fuse_heading(matched, target, d, var_turn)
         if w is None:
             self._turn_var = 0.0
             return matched
         self.degenerate_scans += 1
         if self.p.turn_gate > 0.0:
-            self._turn_var += (noise.var_r if noise is not None else PRIOR_VAR_R) * units
+            self._turn_var += var_turn
             if turn_refused(wrap_angle(matched.theta - target.theta), self._turn_var, self.p.turn_gate):
                 self.refused_turns += 1
                 return target
