@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .kernels.normals import line_normals, median
+from .kernels.normals import line_normals, median, turn_levers
 
 HALF_WINDOW = 12  # neighbours each side along the scan at most
 NEIGHBOUR_RADIUS = 0.2  # m: the neighbourhood, wide against range noise; farther points belong to another surface
@@ -79,8 +79,10 @@ def degeneracy(points: NDArray[np.float64], counted: NDArray[np.bool_] | None = 
     if heading and nrm.shape[0]:
         lever = _turn_levers(points, nrm, idx)
         h_tr = nrm.T @ lever
-        inv = sum((np.outer(v[:, i], v[:, i]) / w[i] for i in range(2) if w[i] > MIN_INFORMATION * max(w[1], 1.0)),
-                  np.zeros((2, 2)))
+        inv = np.zeros((2, 2))  # the pseudo-inverse of Σ nnᵀ, over the eigenvalues that carry information
+        for i in range(2):
+            if w[i] > MIN_INFORMATION * max(w[1], 1.0):
+                inv = inv + v[:, i, None] * v[None, :, i] / w[i]  # np.outer, without its call
         information = max(float(lever @ lever - h_tr @ inv @ h_tr), 0.0)
     return Degeneracy(v[:, 0].copy(), float(max(w[0], 0.0)), float(w[1]), int(nrm.shape[0]), noise, information)
 
@@ -100,8 +102,8 @@ def _turn_levers(points: NDArray[np.float64], nrm: NDArray[np.float64], idx: NDA
                  ) -> NDArray[np.float64]:
     """pᵢ × nᵢ for each normal and the point it belongs to: how far a turn about the origin moves the point
     across its surface (the heading column of Censi's Jᵢ)."""
-    p = points[idx]
-    return p[:, 0] * nrm[:, 1] - p[:, 1] * nrm[:, 0]
+    return turn_levers(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(nrm, dtype=np.float64),
+                       np.ascontiguousarray(idx, dtype=np.int64))
 
 
 def weak_axis_variance(d: Degeneracy, floor: float) -> float:

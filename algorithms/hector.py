@@ -240,7 +240,7 @@ class HectorMapper:
         counted = None
         if self.p.mapped_information:
             assert self.maps is not None
-            counted = self.maps.supported(predicted.transform_points(pts))
+            counted = self.maps.supported_at(predicted, pts)
         d = degeneracy(pts, counted, self.p.heading_fusion)
         var = weak_axis_variance(d, self.p.map_resolution)
         self._weak = (d.weak_axis, var)

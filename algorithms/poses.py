@@ -84,6 +84,9 @@ class ScanPoses:
         return Trajectory2D(np.asarray(self._stamps, dtype=np.int64), poses, frame_id)
 
 
+_IDENTITY = Pose2D()  # immutable, so one object serves every key (a Pose2D costs ~0.6 us to make)
+
+
 class KeyedTracker:
     """The pose bookkeeping of a scan-matching mapper: odometry prediction, keys, skipped scans.
 
@@ -97,7 +100,7 @@ class KeyedTracker:
         self.pose = Pose2D()
         self.keys: list[tuple[float, float, float]] = []
         self.poses = ScanPoses()
-        self._since_key = Pose2D()
+        self._since_key = _IDENTITY
         self._last_odom: Pose2D | None = None
         # the odometry at the previous frame that had some and at this one, when both exist; the increment
         # between them is composed only where it is used (each frame with ``use_odometry``, else a skipped one)
@@ -123,7 +126,7 @@ class KeyedTracker:
 
     def key(self, stamp_ns: int, estimate: Pose2D) -> Pose2D:
         self.pose = estimate
-        self._since_key = Pose2D()
+        self._since_key = _IDENTITY
         self.keys.append((estimate.x, estimate.y, estimate.theta))
         self.poses.key(stamp_ns, len(self.keys) - 1)
         return estimate
@@ -135,7 +138,7 @@ class KeyedTracker:
             raise ValueError(f"adopt needs one pose per key: {keys.shape[0]} poses for {len(self.keys)} keys")
         self.keys = [(float(k[0]), float(k[1]), float(k[2])) for k in keys]
         self.pose = pose
-        self._since_key = Pose2D()
+        self._since_key = _IDENTITY
 
     def trajectory(self) -> Trajectory2D:
         return self.poses.trajectory(np.array(self.keys).reshape(-1, 3))

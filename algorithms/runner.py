@@ -203,8 +203,12 @@ def run_mapper(log: Log, mapper: Stage, seed: int = 0, filters: Sequence[Stage] 
             sources[k] = frame.source_counts()
             weight[k] = frame.laser_weight()
         c0 = clock()
-        pose = _guard(mapper, f"process() on scan {frame.index} (stamp {frame.stamp_ns} ns)",
-                      lambda frame=frame: m.process(frame))
+        try:  # inline, not through _guard: the interval holds the mapper's call and nothing of ours
+            pose = m.process(frame)
+        except SmokenavError:
+            raise
+        except Exception as exc:
+            raise _plugin_error(mapper, f"process() on scan {frame.index} (stamp {frame.stamp_ns} ns)", exc) from exc
         cpu[k] = clock() - c0
         if not isinstance(pose, Pose2D):
             raise MapperError(f"{mapper.name}: process() returned {type(pose).__name__}, not a Pose2D "
@@ -242,9 +246,14 @@ def _guard(stage: Stage, what: str, call: Callable[[], Any]) -> Any:
     except SmokenavError:
         raise
     except Exception as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else ""
-        raise MapperError(f"{stage.name} ({stage.cls.__module__}.{stage.cls.__qualname__}) failed in {what}: "
-                          f"{type(exc).__name__}{': ' + msg if msg else ''}") from exc
+        raise _plugin_error(stage, what, exc) from exc
+
+
+def _plugin_error(stage: Stage, what: str, exc: Exception) -> MapperError:
+    """The one-line error for an exception a plugin raised in ``what``."""
+    msg = str(exc).splitlines()[0] if str(exc) else ""
+    return MapperError(f"{stage.name} ({stage.cls.__module__}.{stage.cls.__qualname__}) failed in {what}: "
+                       f"{type(exc).__name__}{': ' + msg if msg else ''}")
 
 
 def _check_output(name: str, out: MapperOutput, stamps: NDArray[np.int64]) -> None:

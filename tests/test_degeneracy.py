@@ -208,3 +208,16 @@ def test_only_the_counted_points_fix_the_heading() -> None:
     assert 0.0 < half.heading_points < 0.9 * whole.heading_points
     assert degeneracy(pts, np.zeros(pts.shape[0], dtype=bool), heading=True).heading_points == 0.0
     assert degeneracy(pts).heading_points == 0.0, "computed only when asked for"
+
+
+def test_turn_levers_are_the_cross_products_of_points_and_their_normals() -> None:
+    """The levers' kernel is p x n of the point each normal belongs to, the same bits as the numpy expression."""
+    from smokenav.algorithms.degeneracy import _turn_levers
+
+    rng = np.random.default_rng(3)
+    pts = rng.normal(0.0, 3.0, (50, 2))
+    idx = np.sort(rng.choice(50, 20, replace=False))
+    nrm = rng.normal(size=(20, 2))
+    nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+    p = pts[idx]
+    np.testing.assert_array_equal(_turn_levers(pts, nrm, idx), p[:, 0] * nrm[:, 1] - p[:, 1] * nrm[:, 0])

@@ -322,3 +322,53 @@ def test_a_point_is_supported_only_near_a_surface_the_map_holds() -> None:
     beyond = sensor + (ends - sensor) * (1.0 + 1.0 / np.linalg.norm(ends - sensor, axis=1))[:, None]  # 1 m behind
     assert not maps.supported(toward).any() and not maps.supported(beyond).any()
     assert not maps.supported(np.array([[500.0, -500.0]])).any(), "off the grid"
+
+
+def _supported_reference(g: GridMap, xy: np.ndarray) -> np.ndarray:
+    # the four cells of the bilinear lookup on the level, in numpy (MapPyramid.supported before its kernel)
+    fx = (xy[:, 0] - g.origin_x) / g.resolution - 0.5
+    fy = (xy[:, 1] - g.origin_y) / g.resolution - 0.5
+    i0 = np.floor(fx).astype(np.int64)
+    j0 = np.floor(fy).astype(np.int64)
+    rows, cols = g.prob.shape
+    out = np.zeros(xy.shape[0], dtype=bool)
+    for dj in (0, 1):
+        for di in (0, 1):
+            j, i = j0 + dj, i0 + di
+            ok = (j >= 0) & (j < rows) & (i >= 0) & (i < cols)
+            out[ok] |= g.prob[j[ok], i[ok]] > 0.5
+    return out
+
+
+@settings(max_examples=examples(25), deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_supported_matches_the_four_cells_of_the_lookup(seed) -> None:
+    """The kernel of :meth:`MapPyramid.supported` and :meth:`~MapPyramid.supported_at` give exactly the numpy
+    reference on a random coarse level, for points across its edges and outside it, and ``supported_at`` is
+    ``supported`` of the transformed points."""
+    rng = np.random.default_rng(seed)
+    maps = MapPyramid(0.05, 2, (0.0, 0.0), size_m=4.0)
+    g = maps[-1]
+    g.prob[:] = rng.choice(np.array([0.3, 0.5, 0.51, 0.9], np.float32), size=g.prob.shape)
+    pose = Pose2D(*rng.uniform(-1.0, 1.0, 2), rng.uniform(-math.pi, math.pi))
+    pts = rng.uniform(-3.5, 3.5, (300, 2))  # the level spans about 4 m: many points off it
+    xy = pose.transform_points(pts)
+    want = _supported_reference(g, xy)
+    assert 0 < want.sum() < len(want)
+    np.testing.assert_array_equal(maps.supported(xy), want)
+    np.testing.assert_array_equal(maps.supported_at(pose, pts), want)
+
+
+def test_a_grid_that_keeps_exploring_grows_a_logarithmic_number_of_times() -> None:
+    """A robot driving 1 km east: each growth adds at least half the grid's span, so the grid re-allocates about
+    log_1.5(1000 / 20) times, not 1000 / 10 (a fixed 10 m margin), and spans at most 1.5 times what it needs plus
+    the margin on each side; northwards, where nothing was seen, it never grows."""
+    g = GridMap(0.1, (0.0, 0.0), 20.0)
+    grew = 0
+    h0 = g.shape[0]
+    for x in np.arange(0.0, 1000.0, 0.5):
+        grew += g.ensure(x - 5.0, -5.0, x + 5.0, 5.0)
+    x0, _, x1, _ = g.extent
+    assert grew <= 12, grew
+    assert x1 - x0 <= 1.5 * 1005.0 + 2 * g.margin
+    assert g.shape[0] == h0

@@ -70,12 +70,13 @@ def warmup() -> None:
 
     from .holes import draw_rays, pattern_search, rmhc_search, scan_score
     from .coverage import seen_points
-    from .normals import line_normals, median, neighbourhood_moments
+    from .normals import line_normals, median, neighbourhood_moments, turn_levers
     from .surfaces import join_surfaces
 
     neighbourhood_moments(np.zeros(3), np.ones(3), np.ones(3), 1)
     line_normals(np.linspace(1.0, 2.0, 8), np.ones(8), 2, 0.2, 5.0, 5, 0.2)
     median(np.ones(3))
+    turn_levers(np.ones((3, 2)), np.ones((2, 2)), np.array([0, 2], dtype=np.int64))
     arc = np.column_stack((np.cos(np.linspace(0.1, 1.0, 6)), np.sin(np.linspace(0.1, 1.0, 6))))
     join_surfaces(arc, 0.0, 0.0, 0.3, 0.5, 0.03, 0.015, 0.0)
     seen_points(arc * 0.5, np.zeros((1, 3)), np.linspace(0.1, 1.0, 6), np.ones(6), np.array([0, 6], dtype=np.int64),
@@ -89,6 +90,9 @@ def warmup() -> None:
     update_rays(lo, prob, mark, 2, 0.0, 0.0, 0.05, 0.01, 0.01, ends, hit, -0.4, 0.9, -50.0, 50.0,
                 np.ones(ends.shape[0], np.float32))
     bilinear_prob(prob, 0.0, 0.0, 0.05, ends)
+    from .gridmap import _supported
+
+    _supported(prob, 0.0, 0.0, 0.05, 0.0, 0.0, 1.0, 0.0, ends)
     gauss_newton_match(prob, 0.0, 0.0, 0.05, ends, np.ones(0), np.zeros(3), 1, 0.2, True)
     for n in (1, 2, 3):  # the pyramids of 1-3 levels
         gauss_newton_pyramid((prob,) * n, np.zeros((n, 2)), np.full(n, 0.05), ends, np.ones(0), 0.0, 0.0, 0.0, 1, 1, 0.2,

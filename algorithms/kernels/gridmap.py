@@ -4,7 +4,10 @@ The grid is axis-aligned in the map frame (REP 105); cell (row 0, col 0) has its
 at ``origin``. It starts around the first pose and grows, re-allocating with a margin, whenever a
 beam would leave it, so no mapper needs a map size parameter that silently truncates a long log.
 The origin stays on a multiple of ``align`` metres, so that every level of a pyramid keeps its
-cells nested in the coarser ones.
+cells nested in the coarser ones. A side that must grow grows by the margin or by half the grid's span
+along it, whichever is more, so a log that keeps exploring re-allocates its grid a logarithmic number of
+times (each time a copy and fresh pages: on Intel, nine times at 0.05 m with a fixed 10 m margin, 1.3 ms
+a scan of hector's CPU on average before this), at most 2.25 times the area it needs.
 """
 
 from __future__ import annotations
@@ -53,6 +56,8 @@ class GrowingGrid:
     of them with a margin when a box would leave the grid.
     """
 
+    GROWTH = 0.5  # a growing side adds at least this fraction of the grid's span along it
+
     def __init__(self, resolution: float, centre: tuple[float, float] = (0.0, 0.0), size_m: float = 20.0,
                  align: float | None = None, margin_m: float = 10.0) -> None:
         if not (resolution > 0 and math.isfinite(resolution)):
@@ -66,19 +71,18 @@ class GrowingGrid:
         n = int(math.ceil(size_m / a)) * int(round(a / self.resolution))
         for name, (dtype, fill) in self._layers().items():
             setattr(self, name, np.full((n, n), fill, dtype=dtype))
+        self._shape = (n, n)  # every layer's (rows, cols), kept with them (read at every scan)
 
     def _layers(self) -> dict[str, tuple[type, float]]:
         raise NotImplementedError
 
     @property
     def shape(self) -> tuple[int, int]:
-        first = next(iter(self._layers()))
-        a = getattr(self, first)
-        return (int(a.shape[0]), int(a.shape[1]))
+        return self._shape
 
     @property
     def extent(self) -> tuple[float, float, float, float]:
-        h, w = self.shape
+        h, w = self._shape
         return (self.origin_x, self.origin_y, self.origin_x + w * self.resolution,
                 self.origin_y + h * self.resolution)
 
@@ -89,11 +93,12 @@ class GrowingGrid:
         if xmin - pad >= x0 and ymin - pad >= y0 and xmax + pad <= x1 and ymax + pad <= y1:
             return False
         a = self.align
-        m = self.margin
-        nx0 = x0 if xmin - pad >= x0 else math.floor((xmin - m) / a) * a
-        ny0 = y0 if ymin - pad >= y0 else math.floor((ymin - m) / a) * a
-        nx1 = x1 if xmax + pad <= x1 else math.ceil((xmax + m) / a) * a
-        ny1 = y1 if ymax + pad <= y1 else math.ceil((ymax + m) / a) * a
+        mx = max(self.margin, self.GROWTH * (x1 - x0))
+        my = max(self.margin, self.GROWTH * (y1 - y0))
+        nx0 = x0 if xmin - pad >= x0 else math.floor((xmin - mx) / a) * a
+        ny0 = y0 if ymin - pad >= y0 else math.floor((ymin - my) / a) * a
+        nx1 = x1 if xmax + pad <= x1 else math.ceil((xmax + mx) / a) * a
+        ny1 = y1 if ymax + pad <= y1 else math.ceil((ymax + my) / a) * a
         r = self.resolution
         dc = int(round((x0 - nx0) / r))
         dr = int(round((y0 - ny0) / r))
@@ -108,6 +113,7 @@ class GrowingGrid:
             new[dr:dr + oh, dc + ow:] = fill
             new[dr:dr + oh, dc:dc + ow] = getattr(self, name)
             setattr(self, name, new)
+        self._shape = (h, w)
         self.origin_x, self.origin_y = nx0, ny0
         return True
 
@@ -234,18 +240,15 @@ class MapPyramid:
         its bilinear lookup on the coarsest level reads: the points a match on the pyramid can be pulled by a
         surface the map holds (the others lie where it has seen nothing, or only free space)."""
         g = self.levels[-1]
-        fx = (xy[:, 0] - g.origin_x) / g.resolution - 0.5
-        fy = (xy[:, 1] - g.origin_y) / g.resolution - 0.5
-        i0 = np.floor(fx).astype(np.int64)
-        j0 = np.floor(fy).astype(np.int64)
-        rows, cols = g.prob.shape
-        out = np.zeros(xy.shape[0], dtype=np.bool_)
-        for dj in (0, 1):
-            for di in (0, 1):
-                j, i = j0 + dj, i0 + di
-                ok = (j >= 0) & (j < rows) & (i >= 0) & (i < cols)
-                out[ok] |= g.prob[j[ok], i[ok]] > 0.5
-        return out
+        return _supported(g.prob, g.origin_x, g.origin_y, g.resolution, 0.0, 0.0, 1.0, 0.0,
+                          np.ascontiguousarray(xy, dtype=np.float64))
+
+    def supported_at(self, pose: Pose2D, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """:meth:`supported` of base-frame ``points`` (N, 2) seen from ``pose``: the same bits as
+        ``supported(pose.transform_points(points))`` in one kernel call."""
+        g = self.levels[-1]
+        return _supported(g.prob, g.origin_x, g.origin_y, g.resolution, pose.x, pose.y, math.cos(pose.theta),
+                          math.sin(pose.theta), np.ascontiguousarray(points, dtype=np.float64))
 
     def integrate(self, sensor_xy: tuple[float, float], ends: NDArray[np.float64], hit: NDArray[np.bool_],
                   model: UpdateModel, weights: NDArray[np.float32] | None = None) -> None:
@@ -255,3 +258,23 @@ class MapPyramid:
         self._arrays = None  # a level that grows re-allocates its layers
         for g in self.levels:
             g.integrate(sensor_xy, ends, hit, model, weights, box)
+
+
+@njit(cache=True)
+def _supported(prob: NDArray[np.float32], ox: float, oy: float, res: float, x: float, y: float, c: float, s: float,
+               points: NDArray[np.float64]) -> NDArray[np.bool_]:
+    # MapPyramid.supported of the points mapped by (x, y, c, s) term by term as Pose2D.transform_points
+    rows, cols = prob.shape
+    out = np.zeros(points.shape[0], dtype=np.bool_)
+    for k in range(points.shape[0]):
+        px = points[k, 0]
+        py = points[k, 1]
+        i0 = int(math.floor((x + c * px - s * py - ox) / res - 0.5))
+        j0 = int(math.floor((y + s * px + c * py - oy) / res - 0.5))
+        for dj in range(2):
+            for di in range(2):
+                j = j0 + dj
+                i = i0 + di
+                if 0 <= j < rows and 0 <= i < cols and prob[j, i] > 0.5:
+                    out[k] = True
+    return out

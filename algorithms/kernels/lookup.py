@@ -89,14 +89,37 @@ def _gn_level(prob: NDArray[np.float32], origin_x: float, origin_y: float, resol
               points: NDArray[np.float64], weights: NDArray[np.float64], x: float, y: float, t: float,
               iterations: int, max_angle_step: float, backtrack: bool, max_step: float, hess: NDArray[np.float64]
               ) -> tuple[float, float, float]:
-    # Gauss-Newton on one level, in scalars (no array per iteration); leaves the last H in ``hess`` (6,):
-    # h00, h01, h02, h11, h12, h22
+    # Gauss-Newton on one level, in scalars; leaves the last H in ``hess`` (6,): h00, h01, h02, h11, h12, h22.
+    # Each iteration takes two passes over the points: the first maps them into cells (arithmetic only), the
+    # second reads the map and sums. The same operations in the same order as one pass, so the same bits; on
+    # Intel's recorded matches a fifth less time than one pass
     inv = 1.0 / resolution
     weighted = weights.shape[0] == points.shape[0]
     n = points.shape[0]
+    h, w = prob.shape
+    cols = np.empty(n, np.int64)
+    rows = np.empty(n, np.int64)
+    fus = np.empty(n)
+    fvs = np.empty(n)
+    lever_x = np.empty(n)  # d(point)/d(theta), the rotated point turned a quarter
+    lever_y = np.empty(n)
     for _ in range(iterations):
         c = math.cos(t)
         s = math.sin(t)
+        for i in range(n):
+            px = points[i, 0]
+            py = points[i, 1]
+            # continuous cell coordinates with cell centres at integers (as _sample)
+            u = (x + c * px - s * py - origin_x) * inv - 0.5
+            v = (y + s * px + c * py - origin_y) * inv - 0.5
+            c0 = int(math.floor(u))
+            r0 = int(math.floor(v))
+            cols[i] = c0
+            rows[i] = r0
+            fus[i] = u - c0
+            fvs[i] = v - r0
+            lever_x[i] = -s * px - c * py
+            lever_y[i] = c * px - s * py
         h00 = 0.0
         h01 = 0.0
         h02 = 0.0
@@ -108,23 +131,39 @@ def _gn_level(prob: NDArray[np.float32], origin_x: float, origin_y: float, resol
         g2 = 0.0
         cost = 0.0
         for i in range(n):
-            px = points[i, 0]
-            py = points[i, 1]
-            m, gx, gy = _sample(prob, origin_x, origin_y, inv, x + c * px - s * py, y + s * px + c * py)
+            r0 = rows[i]
+            c0 = cols[i]
+            fu = fus[i]
+            fv = fvs[i]
+            if 0 <= r0 and r0 + 1 < h and 0 <= c0 and c0 + 1 < w:  # the four cells inside: one test
+                p00 = float(prob[r0, c0])
+                p01 = float(prob[r0, c0 + 1])
+                p10 = float(prob[r0 + 1, c0])
+                p11 = float(prob[r0 + 1, c0 + 1])
+            else:
+                p00 = _p(prob, r0, c0)
+                p01 = _p(prob, r0, c0 + 1)
+                p10 = _p(prob, r0 + 1, c0)
+                p11 = _p(prob, r0 + 1, c0 + 1)
+            top = p10 + fu * (p11 - p10)
+            bot = p00 + fu * (p01 - p00)
+            m = bot + fv * (top - bot)
+            gx = ((1.0 - fv) * (p01 - p00) + fv * (p11 - p10)) * inv
+            gy = (top - bot) * inv
             r = 1.0 - m
-            j2 = gx * (-s * px - c * py) + gy * (c * px - s * py)
+            j2 = gx * lever_x[i] + gy * lever_y[i]
             if weighted:
-                w = weights[i]
-                cost += w * r * r
-                g0 += w * gx * r
-                g1 += w * gy * r
-                g2 += w * j2 * r
-                h00 += w * gx * gx
-                h01 += w * gx * gy
-                h02 += w * gx * j2
-                h11 += w * gy * gy
-                h12 += w * gy * j2
-                h22 += w * j2 * j2
+                wi = weights[i]
+                cost += wi * r * r
+                g0 += wi * gx * r
+                g1 += wi * gy * r
+                g2 += wi * j2 * r
+                h00 += wi * gx * gx
+                h01 += wi * gx * gy
+                h02 += wi * gx * j2
+                h11 += wi * gy * gy
+                h12 += wi * gy * j2
+                h22 += wi * j2 * j2
                 continue
             cost += r * r
             g0 += gx * r

@@ -101,3 +101,14 @@ def line_normals(x: NDArray[np.float64], y: NDArray[np.float64], half_window: in
 def median(a: NDArray[np.float64]) -> float:
     """np.median, compiled (the same value; numpy's costs a hundred microseconds of dispatch on a short array)."""
     return np.median(a)
+
+
+@njit(cache=True)
+def turn_levers(points: NDArray[np.float64], nrm: NDArray[np.float64], idx: NDArray[np.int64]) -> NDArray[np.float64]:
+    """(M,) pᵢ × nᵢ for each normal (M, 2) and the index of the point (N, 2) it belongs to, term by term as
+    numpy's ``p[:, 0] * n[:, 1] - p[:, 1] * n[:, 0]`` (the same bits)."""
+    out = np.empty(nrm.shape[0])
+    for k in range(nrm.shape[0]):
+        i = idx[k]
+        out[k] = points[i, 0] * nrm[k, 1] - points[i, 1] * nrm[k, 0]
+    return out
