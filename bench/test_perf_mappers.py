@@ -172,3 +172,49 @@ def test_kernel_likelihood_field_400x400(benchmark) -> None:
     occ = rng.random((400, 400)) < 0.01
     lf = benchmark(lambda: likelihood_field(distance_map(occ, 0.05, 1.0), 0.1))
     assert lf.max() == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("dataset", ["intel", "aces", "mit-csail"])
+def test_gmapping_in_its_own_process(benchmark, dataset, tmp_path) -> None:
+    """gmapping (30 particles, seed 0) as ``smokenav run`` runs it, in a child process, so that its peak RSS
+    (``ru_maxrss``) is that run's alone, interpreter and imports included, and its user+sys CPU the whole
+    process's (imports and the bag read too). ``extra_info``: the mapping CPU, the process CPU, the peak RSS and
+    the relations error, the figures the README compares with openslam_gmapping's."""
+    import json
+    import resource
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from smokenav.datasets.relations import read_relations
+    from smokenav.metrics.relations import relations_error
+    from smokenav.core.trajectory import Trajectory2D
+
+    r = DatasetRegistry.default().resolve(dataset)
+    if not r.available:
+        pytest.skip(f"{r.log} not found (set SMOKENAV_DATA)")
+    exe = Path(sys.executable).with_name("smokenav")
+    rounds = iter(range(10**6))
+    got: dict[str, float] = {}
+
+    def run() -> None:
+        out = tmp_path / f"run{next(rounds)}"
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        p = subprocess.run([str(exe), "run", "gmapping", dataset, "--json", "-o", str(out)], capture_output=True,
+                           text=True, timeout=3600)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        assert p.returncode == 0, p.stderr[-2000:]
+        s = json.loads(p.stdout.strip().splitlines()[-1])
+        got.update(mapping_cpu_s=s["cpu_s"], peak_rss_mb=s["peak_rss_mb"],
+                   process_cpu_s=(after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
+        got["out"] = str(out)
+
+    benchmark.pedantic(run, rounds=1, iterations=1)
+    out = Path(str(got.pop("out")))
+    benchmark.extra_info.update(got)
+    if r.relations is not None and r.relations.exists():
+        e = relations_error(Trajectory2D.from_tum(out / "trajectory.tum"), read_relations(r.relations))
+        benchmark.extra_info.update(relations_trans_mean_m=e.trans_abs_mean)
+        assert e.matched == e.total and e.trans_abs_mean <= 0.1, e.trans_abs_mean  # the bench's 0.046-0.058 m
+    # the issue's memory bound, on the logs it names
+    assert dataset == "aces" or got["peak_rss_mb"] <= 400.0, got

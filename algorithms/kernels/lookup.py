@@ -54,6 +54,26 @@ def _sample(prob: NDArray[np.float32], ox: float, oy: float, inv: float, x: floa
     return m, dmdu * inv, dmdv * inv
 
 
+@njit(cache=True, inline="always")
+def _bilinear(prob: NDArray[np.float32], h: int, w: int, r0: int, c0: int, fu: float, fv: float, inv: float
+              ) -> tuple[float, float, float]:
+    # _sample's interpolation from the cell (r0, c0) below and left of the point and the fractions in it
+    if 0 <= r0 and r0 + 1 < h and 0 <= c0 and c0 + 1 < w:  # the four cells inside: one test
+        p00 = float(prob[r0, c0])
+        p01 = float(prob[r0, c0 + 1])
+        p10 = float(prob[r0 + 1, c0])
+        p11 = float(prob[r0 + 1, c0 + 1])
+    else:
+        p00 = _p(prob, r0, c0)
+        p01 = _p(prob, r0, c0 + 1)
+        p10 = _p(prob, r0 + 1, c0)
+        p11 = _p(prob, r0 + 1, c0 + 1)
+    top = p10 + fu * (p11 - p10)
+    bot = p00 + fu * (p01 - p00)
+    m = bot + fv * (top - bot)
+    return m, ((1.0 - fv) * (p01 - p00) + fv * (p11 - p10)) * inv, (top - bot) * inv
+
+
 @njit(cache=True)
 def bilinear_prob(prob: NDArray[np.float32], origin_x: float, origin_y: float, resolution: float,
                   points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -130,29 +150,11 @@ def _gn_level(prob: NDArray[np.float32], origin_x: float, origin_y: float, resol
         g1 = 0.0
         g2 = 0.0
         cost = 0.0
-        for i in range(n):
-            r0 = rows[i]
-            c0 = cols[i]
-            fu = fus[i]
-            fv = fvs[i]
-            if 0 <= r0 and r0 + 1 < h and 0 <= c0 and c0 + 1 < w:  # the four cells inside: one test
-                p00 = float(prob[r0, c0])
-                p01 = float(prob[r0, c0 + 1])
-                p10 = float(prob[r0 + 1, c0])
-                p11 = float(prob[r0 + 1, c0 + 1])
-            else:
-                p00 = _p(prob, r0, c0)
-                p01 = _p(prob, r0, c0 + 1)
-                p10 = _p(prob, r0 + 1, c0)
-                p11 = _p(prob, r0 + 1, c0 + 1)
-            top = p10 + fu * (p11 - p10)
-            bot = p00 + fu * (p01 - p00)
-            m = bot + fv * (top - bot)
-            gx = ((1.0 - fv) * (p01 - p00) + fv * (p11 - p10)) * inv
-            gy = (top - bot) * inv
-            r = 1.0 - m
-            j2 = gx * lever_x[i] + gy * lever_y[i]
-            if weighted:
+        if weighted:  # two loops, not a test per point: a few instructions and registers fewer in the plain one
+            for i in range(n):
+                m, gx, gy = _bilinear(prob, h, w, rows[i], cols[i], fus[i], fvs[i], inv)
+                r = 1.0 - m
+                j2 = gx * lever_x[i] + gy * lever_y[i]
                 wi = weights[i]
                 cost += wi * r * r
                 g0 += wi * gx * r
@@ -164,17 +166,21 @@ def _gn_level(prob: NDArray[np.float32], origin_x: float, origin_y: float, resol
                 h11 += wi * gy * gy
                 h12 += wi * gy * j2
                 h22 += wi * j2 * j2
-                continue
-            cost += r * r
-            g0 += gx * r
-            g1 += gy * r
-            g2 += j2 * r
-            h00 += gx * gx
-            h01 += gx * gy
-            h02 += gx * j2
-            h11 += gy * gy
-            h12 += gy * j2
-            h22 += j2 * j2
+        else:
+            for i in range(n):
+                m, gx, gy = _bilinear(prob, h, w, rows[i], cols[i], fus[i], fvs[i], inv)
+                r = 1.0 - m
+                j2 = gx * lever_x[i] + gy * lever_y[i]
+                cost += r * r
+                g0 += gx * r
+                g1 += gy * r
+                g2 += j2 * r
+                h00 += gx * gx
+                h01 += gx * gy
+                h02 += gx * j2
+                h11 += gy * gy
+                h12 += gy * j2
+                h22 += j2 * j2
         hess[0] = h00
         hess[1] = h01
         hess[2] = h02
