@@ -71,7 +71,7 @@ def test_mapper_on_the_ideal_arena(benchmark, key) -> None:
 
 
 # Intel relations error (m) each mapper reaches in the default bench (0.068 hector with odometry, 0.057
-# gmapping, 0.021 karto, 0.023 lago), with headroom; hector without odometry (12.8 m) and coreslam (1.8 m)
+# gmapping, 0.021 karto, 0.023 lago), with headroom; hector without odometry (7.9 m) and coreslam (1.8 m)
 # do not map Intel and have no bound. The odometry baseline scores 7.4 m.
 RELATIONS_BOUND_M = {("intel", "hector-odom"): 0.1, ("intel", "gmapping"): 0.1, ("intel", "karto"): 0.05,
                      ("intel", "lago"): 0.05}
