@@ -130,6 +130,10 @@ class GraphMapperParams:
         "pose lies beyond this Mahalanobis^2 of the node's odometric pose under the match's own covariance; 0 (the "
         "default): none is added, and none is searched for. With perfect wheels every closure that passed 16.27 "
         "(chi^2 with 3 degrees of freedom at 0.999, the loop gate's quantile) was false: README", minimum=0.0)
+    between_node_fusion: Literal["both", "ambiguity", "none"] = param(
+        "both", "which of the weak-axis fusions act on the scans between nodes, whose poses are matched against the "
+        "node buffer (fill_in=match): both (weak_axis_fusion and ambiguity_fusion, as at nodes), ambiguity "
+        "(ambiguity_fusion alone: only where the match's response cannot tell the positions apart), none")
     range_threshold: float = param(20.0, "beams longer than this are not used (open_karto's RangeThreshold, 12 m "
                                    "there)", "m", minimum=0.0)
     min_points: int = param(10, "scans with fewer usable points are not made nodes", minimum=1)
@@ -158,7 +162,7 @@ class GraphMapperParams:
                       self.minimum_angle_penalty, self.coarse_search_angle_offset, self.coarse_angle_resolution,
                       self.fine_search_angle_offset), self.loop_gate_chi2, self.weak_axis_fusion,
             self.ignore_unseen, self.surface_incidence, self.ambiguity_fusion, self.ambiguity_span,
-            self.ambiguity_surface_points, self.trusted_closure_chi2)
+            self.ambiguity_surface_points, self.trusted_closure_chi2, self.between_node_fusion)
 
 
 class GraphMapper:

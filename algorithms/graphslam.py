@@ -64,6 +64,7 @@ class FrontEndSettings:
     ambiguity_span: float = 0.5  # ambiguous: plausible positions spread as a uniform spread over this fraction of the window
     ambiguity_surface_points: float = 0.0  # and the scan's surfaces see at most this many points head-on along the axis (0: any)
     trusted_closure_chi2: float = 0.0  # odometry trusted: no closure within this Mahalanobis^2 of it (0: none at all)
+    between_node_fusion: str = "both"  # which weak-axis fusions act on the scans between nodes: both, ambiguity, none
 
 
 
@@ -420,11 +421,12 @@ class GraphFrontEnd:
         else:
             m = self.seq.match(local[seen], guess, None, True, True, prepared=self._fill,
                                total_points=local.shape[0], spread=spread)
-        if odometric and (self.s.weak_axis_fusion or self.s.ambiguity_fusion):  # ``guess``: the odometry's
+        mode = self.s.between_node_fusion
+        if odometric and mode != "none" and (self.s.weak_axis_fusion or self.s.ambiguity_fusion):
             last = g.poses[len(g) - 1]
-            inc = _between(last, guess)
+            inc = _between(last, guess)  # ``guess``: the odometry's
             odometry_pose = self._odometric(last, inc)
-            weak = self._weak_axis(self._geometry(local), m, odometry_pose, inc, local)
+            weak = self._weak_axis(self._geometry(local) if mode == "both" else None, m, odometry_pose, inc, local)
             if weak is not None:
                 m = _odometry_along(m, odometry_pose, *weak)
         return m.pose

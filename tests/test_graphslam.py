@@ -378,3 +378,37 @@ def test_along_a_featureless_corridor_the_match_keeps_the_odometrys_position(opt
     default = err(KartoMapper, ambiguity_fusion=False, weak_axis_fusion=False)
     fallback = err(KartoMapper, **option)
     assert fallback < 0.25 * odometry and fallback < 0.25 * default, (fallback, odometry, default)
+
+
+@pytest.mark.parametrize("between,ambiguity", [("both", True), ("none", True), ("ambiguity", False)])
+def test_a_scan_between_nodes_is_fused_along_a_corridor_only_as_between_node_fusion_says(between: str,
+                                                                                        ambiguity: bool) -> None:
+    """A scan between nodes in a featureless corridor (the odometry 1 cm further along it than the match, which
+    has no information there): with ``between_node_fusion`` both (the default) its position along the corridor
+    is the odometry's, across it and in heading the match's; with none, or with ambiguity while only the
+    surfaces' fusion is on, the pose is the raw match, bit for bit."""
+    from dataclasses import replace
+
+    from smokenav.algorithms.graphslam import GraphFrontEnd
+    from smokenav.algorithms.karto import SpaBackend
+
+    t = np.linspace(-8, 8, 3200)
+    corridor = np.vstack([np.column_stack([t, np.full_like(t, -1.0)]), np.column_stack([t, np.full_like(t, 1.0)])])
+
+    def seen(pose: np.ndarray) -> np.ndarray:
+        s = _scan_from(pose, corridor, 5)
+        return s[np.hypot(s[:, 0], s[:, 1]) < 4.0]
+
+    settings = replace(GraphMapperParams().front_end(), between_node_fusion=between, ambiguity_fusion=ambiguity)
+    assert settings.weak_axis_fusion
+    fe = GraphFrontEnd(settings, SpaBackend(10))
+    fe.add_scan(np.zeros(3), seen(np.zeros(3)), None)
+    truth, odometric = np.array([0.1, 0.02, 0.0]), np.array([0.16, 0.0, 0.01])
+    raw = fe.localize(odometric, seen(truth), False)
+    pose = fe.localize(odometric, seen(truth), True)
+    if between == "both":
+        assert abs(pose[0] - odometric[0]) < 0.002 and abs(raw[0] - odometric[0]) > 0.005, (pose, raw)
+        assert pose[1] == pytest.approx(raw[1], abs=0.001) and pose[2] == raw[2]
+        assert fe.degenerate_scans == 1
+    else:
+        assert np.array_equal(pose, raw) and fe.degenerate_scans == 0
