@@ -33,31 +33,10 @@ def _p(prob: NDArray[np.float32], r: int, c: int) -> float:
 
 
 @njit(cache=True, inline="always")
-def _sample(prob: NDArray[np.float32], ox: float, oy: float, inv: float, x: float, y: float
-            ) -> tuple[float, float, float]:
-    # continuous cell coordinates with cell centres at integers
-    u = (x - ox) * inv - 0.5
-    v = (y - oy) * inv - 0.5
-    c0 = int(math.floor(u))
-    r0 = int(math.floor(v))
-    fu = u - c0
-    fv = v - r0
-    p00 = _p(prob, r0, c0)
-    p01 = _p(prob, r0, c0 + 1)
-    p10 = _p(prob, r0 + 1, c0)
-    p11 = _p(prob, r0 + 1, c0 + 1)
-    top = p10 + fu * (p11 - p10)
-    bot = p00 + fu * (p01 - p00)
-    m = bot + fv * (top - bot)
-    dmdu = (1.0 - fv) * (p01 - p00) + fv * (p11 - p10)
-    dmdv = top - bot
-    return m, dmdu * inv, dmdv * inv
-
-
-@njit(cache=True, inline="always")
 def _bilinear(prob: NDArray[np.float32], h: int, w: int, r0: int, c0: int, fu: float, fv: float, inv: float
               ) -> tuple[float, float, float]:
-    # _sample's interpolation from the cell (r0, c0) below and left of the point and the fractions in it
+    # the interpolation and its gradient (per metre) from the cell (r0, c0) below and left of the point and
+    # the fractions in it
     if 0 <= r0 and r0 + 1 < h and 0 <= c0 and c0 + 1 < w:  # the four cells inside: one test
         p00 = float(prob[r0, c0])
         p01 = float(prob[r0, c0 + 1])
@@ -72,6 +51,17 @@ def _bilinear(prob: NDArray[np.float32], h: int, w: int, r0: int, c0: int, fu: f
     bot = p00 + fu * (p01 - p00)
     m = bot + fv * (top - bot)
     return m, ((1.0 - fv) * (p01 - p00) + fv * (p11 - p10)) * inv, (top - bot) * inv
+
+
+@njit(cache=True, inline="always")
+def _sample(prob: NDArray[np.float32], ox: float, oy: float, inv: float, x: float, y: float
+            ) -> tuple[float, float, float]:
+    # continuous cell coordinates with cell centres at integers
+    u = (x - ox) * inv - 0.5
+    v = (y - oy) * inv - 0.5
+    c0 = int(math.floor(u))
+    r0 = int(math.floor(v))
+    return _bilinear(prob, prob.shape[0], prob.shape[1], r0, c0, u - c0, v - r0, inv)
 
 
 @njit(cache=True)
