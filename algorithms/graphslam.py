@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -64,7 +64,7 @@ class FrontEndSettings:
     ambiguity_span: float = 0.5  # ambiguous: plausible positions spread as a uniform spread over this fraction of the window
     ambiguity_surface_points: float = 0.0  # and the scan's surfaces see at most this many points head-on along the axis (0: any)
     trusted_closure_chi2: float = 0.0  # odometry trusted: no closure within this Mahalanobis^2 of it (0: none at all)
-    between_node_fusion: str = "both"  # which weak-axis fusions act on the scans between nodes: both, ambiguity, none
+    between_node_fusion: Literal["both", "ambiguity", "none"] = "both"  # which weak-axis fusions act between nodes
 
 
 
@@ -415,13 +415,13 @@ class GraphFrontEnd:
             self._fill_key = key
         assert self._fill is not None
         seen = self._seen(local, guess, self.running)
-        spread = odometric and self.s.ambiguity_fusion
+        mode = self.s.between_node_fusion
+        spread = odometric and self.s.ambiguity_fusion and mode != "none"  # the response's profile: only if fused
         if seen is None:
             m = self.seq.match(local, guess, None, True, True, prepared=self._fill, spread=spread)
         else:
             m = self.seq.match(local[seen], guess, None, True, True, prepared=self._fill,
                                total_points=local.shape[0], spread=spread)
-        mode = self.s.between_node_fusion
         if odometric and mode != "none" and (self.s.weak_axis_fusion or self.s.ambiguity_fusion):
             last = g.poses[len(g) - 1]
             inc = _between(last, guess)  # ``guess``: the odometry's
